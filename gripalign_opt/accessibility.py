@@ -1,0 +1,94 @@
+"""Accessibility of the fixturing tips B and B' (formulations/accessibility.md).
+
+Each jaw is rigid: B rides on the right jaw at ``x_AB`` from A, B' on the left jaw at
+``x_A'B'`` from A'.  While A and A' drive the part, the horizontal gaps
+
+    c_B(theta)  = r(d_A, theta) + x_AB - r(d_B, theta)
+    c_B'(theta) = l(d_B', theta) - l(d_A', theta) - x_A'B'
+
+(``r``/``l`` the right/left chord ends at a height) must stay positive until theta_d,
+where both close.  That is the exact test.  The paper's test (Sec. V) asks instead that
+the point at the fixturing height always moves toward its tip, ``dc/dtheta < 0``: a
+sufficient condition, reported alongside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import _theta, chord, rotated_vertices
+from .problem import Problem
+
+__all__ = ["clearance_B", "clearance_B_prime", "chord_end_rate", "clearance_rates", "h_theta"]
+
+
+def clearance_B(problem: Problem, theta: float | np.ndarray, d_A: float | np.ndarray,
+                d_B: float | np.ndarray, x_AB: float) -> np.ndarray:
+    """Horizontal gap (mm) between tip B and the part; ``+inf`` where B is above it.
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem
+    >>> p = load_problem("fig11")
+    >>> float(clearance_B(p, 0.0, 50.0, 10.0, 0.0)[0]) < 0  # e2 bulges right below A
+    True
+    """
+    th = _theta(theta)
+    ra = chord(problem, th, d_A).x_right
+    rb = chord(problem, th, d_B).x_right
+    return np.where(np.isnan(rb), np.inf, ra + x_AB - rb)
+
+
+def clearance_B_prime(problem: Problem, theta: float | np.ndarray, d_A_prime: float | np.ndarray,
+                      d_B_prime: float | np.ndarray, x_A_prime_B_prime: float) -> np.ndarray:
+    """Horizontal gap (mm) between tip B' and the part; ``+inf`` where B' is above it."""
+    th = _theta(theta)
+    la = chord(problem, th, d_A_prime).x_left
+    lb = chord(problem, th, d_B_prime).x_left
+    return np.where(np.isnan(lb), np.inf, lb - la - x_A_prime_B_prime)
+
+
+def chord_end_rate(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray,
+                   side: str) -> np.ndarray:
+    """``d x / d theta`` (mm/rad) of the chord end at fixed height ``h``.
+
+    On edge e_j: ``x = X_j + (h - Z_j) cot(xi_j)``, so
+    ``dx/dtheta = -Z_j - X_j cot(xi_j) - (h - Z_j) / sin^2(xi_j)``
+    (using ``dX_j/dtheta = -Z_j``, ``dZ_j/dtheta = X_j``) -- the corrected eq. (18).
+    """
+    th = _theta(theta)
+    ch = chord(problem, th, h)
+    e = ch.edge_right if side == "right" else ch.edge_left
+    V = rotated_vertices(problem, th)
+    rows = np.arange(th.size)
+    ee = np.maximum(e, 0)
+    X, Z = V[rows, ee, 0], V[rows, ee, 1]
+    xi = th + problem.psi[ee]
+    hh = np.broadcast_to(np.asarray(h, dtype=float), th.shape)
+    rate = -Z - X * np.cos(xi) / np.sin(xi) - (hh - Z) / np.sin(xi) ** 2
+    return np.where(e >= 0, rate, np.nan)
+
+
+def clearance_rates(problem: Problem, theta: float | np.ndarray, d_A, d_A_prime, d_B, d_B_prime
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """``(dc_B/dtheta, dc_B'/dtheta)`` in mm/rad; negative means the tip is approached."""
+    rB = chord_end_rate(problem, theta, d_A, "right") - chord_end_rate(problem, theta, d_B, "right")
+    rBp = (chord_end_rate(problem, theta, d_B_prime, "left")
+           - chord_end_rate(problem, theta, d_A_prime, "left"))
+    return rB, rBp
+
+
+def h_theta(problem: Problem, theta: float | np.ndarray, d_drive: float, edge: int,
+            side: str) -> np.ndarray:
+    """The paper's ``h_theta`` (eq. 19, corrected): height on edge ``edge`` (0-based)
+    whose point has zero horizontal velocity relative to the driving tip.
+
+    Right side: B needs ``d_B < h_theta``; left side: B' needs ``d_B' > h_theta``.
+    """
+    th = _theta(theta)
+    R = chord_end_rate(problem, th, d_drive, side)
+    V = rotated_vertices(problem, th)
+    X, Z = V[:, edge, 0], V[:, edge, 1]
+    xi = th + problem.psi[edge]
+    s2 = np.sin(xi) ** 2
+    return Z + s2 * (-Z - X * np.cos(xi) / np.sin(xi) - R)

@@ -1,0 +1,443 @@
+"""The one judge: ``certify(problem, design)``, the offset response and its window.
+
+Every condition is evaluated with the unsmoothed functions, for every friction value of
+the problem's friction grid (corners included), over theta in [0, theta_d] at
+``resolution_deg``.  See formulations/certificate.md and offset_response.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .accessibility import clearance_B, clearance_B_prime, clearance_rates
+from .closure import closure_margin, form_closure_minors, wrench_matrix
+from .design import ROLES, Design
+from .errors import GripAlignError
+from .geometry import chord, rotated_vertices, theta_T, vertex_functions
+from .problem import Problem
+from .toppling import rolling_bounds, pushing_slack, theta_E
+
+__all__ = ["Condition", "OffsetOutcome", "Certificate", "certify", "offset_response",
+           "offset_window", "DEFAULT_RESOLUTION_DEG"]
+
+#: Default theta step of the certificate (deg); tests show refining it changes no verdict.
+DEFAULT_RESOLUTION_DEG = 0.05
+
+# Outcomes of the offset response, in the order they are tested.
+ALIGNED = "aligned"
+OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early",
+            "over-rotated", "stalls: rolling condition (15) fails",
+            "ejected: A passes over the part (16)", "A' leaves e_n",
+            "falls away from A (theta_T/theta_E)", "no form closure")
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One certified condition: verdict, smallest slack, where it is smallest."""
+
+    name: str
+    ok: bool
+    slack: float
+    unit: str
+    theta_deg: float | None = None
+    detail: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "ok": self.ok, "slack": _num(self.slack), "unit": self.unit,
+                "theta_deg": _num(self.theta_deg), "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class OffsetOutcome:
+    """What the model predicts when the whole gripper is shifted by ``delta`` mm."""
+
+    delta: float
+    outcome: str
+    final_theta_deg: float | None
+    first_contact: str | None = None
+
+    @property
+    def aligned(self) -> bool:
+        return self.outcome == ALIGNED
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The verdict on a design (DESIGN.md, "How we know a result is right")."""
+
+    valid: bool
+    conditions: tuple[Condition, ...]
+    margin_mm: float
+    closure_margin: float
+    offset_window_mm: tuple[float, float] | None
+    critical_angles_deg: dict[str, float]
+    resolution_deg: float
+    paper_accessibility_test: dict[str, bool] = field(default_factory=dict)
+
+    @property
+    def failed(self) -> tuple[Condition, ...]:
+        return tuple(c for c in self.conditions if not c.ok)
+
+    @property
+    def tightest(self) -> Condition:
+        """The mm-height condition with the smallest slack (or the first failure)."""
+        if self.failed:
+            return self.failed[0]
+        mm = [c for c in self.conditions if c.unit == "mm"]
+        return min(mm, key=lambda c: c.slack)
+
+    @property
+    def half_width_mm(self) -> float:
+        """``min(-lo, hi)`` of the offset window: THE robustness figure (mm)."""
+        if self.offset_window_mm is None:
+            return float("nan")
+        lo, hi = self.offset_window_mm
+        return max(0.0, min(-lo, hi))
+
+    def to_dict(self) -> dict[str, Any]:
+        t = self.tightest
+        return {
+            "valid": self.valid,
+            "failed": [c.name for c in self.failed],
+            "tightest": t.name,
+            "margin_mm": _num(self.margin_mm),
+            "closure_margin": _num(self.closure_margin),
+            "offset_window_mm": None if self.offset_window_mm is None
+            else [_num(v) for v in self.offset_window_mm],
+            "half_width_mm": _num(self.half_width_mm),
+            "critical_angles_deg": {k: _num(v) for k, v in self.critical_angles_deg.items()},
+            "resolution_deg": self.resolution_deg,
+            "paper_accessibility_test": dict(self.paper_accessibility_test),
+            "conditions": [c.to_dict() for c in self.conditions],
+        }
+
+
+def _num(v: float | None) -> float | None | str:
+    if v is None:
+        return None
+    v = float(v)
+    if math.isnan(v):
+        return None
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return round(v, 6)
+
+
+def _theta_grid(theta_max: float, resolution_deg: float) -> np.ndarray:
+    n = max(int(math.ceil(math.degrees(theta_max) / resolution_deg)), 8) + 1
+    return np.linspace(0.0, theta_max, n)
+
+
+def _argmin(values: np.ndarray, theta: np.ndarray) -> tuple[float, float]:
+    if values.size == 0:
+        return math.inf, None
+    k = int(np.argmin(values))
+    return float(values[k]), math.degrees(float(theta[k]))
+
+
+# --------------------------------------------------------------------- batch evaluation
+def _trajectories(problem: Problem, H: np.ndarray, offsets: tuple[float, float],
+                  theta: np.ndarray, friction: np.ndarray) -> dict[str, np.ndarray]:
+    """Condition values along theta for K height sets ``H`` (K, 4) = (d_A, d_A', d_B, d_B').
+
+    Returns arrays of shape (K, T).
+    """
+    K, T = H.shape[0], theta.size
+    th = np.tile(theta, K)
+    dA, dAp, dB, dBp = (np.repeat(H[:, j], T) for j in range(4))
+    rb = rolling_bounds(problem, th, dAp, friction)
+    ch = chord(problem, th, dA)
+    e = ch.edge_right
+    rows = np.arange(th.size)
+    ee = np.maximum(e, 0)
+    s15 = np.where(e >= 0, np.minimum(dA - rb.lo[rows, ee], rb.hi[rows, ee] - dA), -np.inf)
+    V = vertex_functions(problem, th)
+    s16 = V.max(axis=1) - dA
+    sAp = V[:, -1] - dAp                      # A' stays on e_n: below v_n
+    cB = clearance_B(problem, th, dA, dB, offsets[0])
+    cBp = clearance_B_prime(problem, th, dAp, dBp, offsets[1])
+    out = {"s15": s15, "s16": s16, "sAp": sAp, "cB": cB, "cBp": cBp, "edge": e}
+    return {k: v.reshape(K, T) for k, v in out.items()}
+
+
+def _first(mask: np.ndarray) -> np.ndarray:
+    """Index of the first True along the last axis, or the length when none."""
+    any_ = mask.any(axis=-1)
+    return np.where(any_, np.argmax(mask, axis=-1), mask.shape[-1])
+
+
+def _responses(problem: Problem, design_h: np.ndarray, offsets: tuple[float, float],
+               closure_ok: bool, deltas: np.ndarray, resolution_deg: float,
+               friction: np.ndarray) -> list[OffsetOutcome]:
+    """Offset responses for many deltas (rule: formulations/offset_response.md)."""
+    tol = problem.orientation_tolerance
+    th_max = min(problem.theta_d + tol + math.radians(0.5), problem.theta_l * (1 - 1e-6))
+    theta = _theta_grid(th_max, resolution_deg)
+    out: list[OffsetOutcome] = [None] * len(deltas)  # type: ignore[list-item]
+    H = design_h[None, :] + np.asarray(deltas, dtype=float)[:, None]
+    ok_rows = []
+    for k, d in enumerate(deltas):
+        if np.any(H[k] <= 0):
+            out[k] = OffsetOutcome(float(d), "tip below table", 0.0)
+        else:
+            ok_rows.append(k)
+    if not ok_rows:
+        return out
+    idx = np.array(ok_rows)
+    push = pushing_slack(problem, H[idx, 1], friction)
+    chunk = max(1, int(2_000_000 // (theta.size * friction.shape[0] * problem.n)))
+    theta_e = problem.theta_C  # worst-case theta_E: mu_s = 0 is always inside the bounds
+    for start in range(0, idx.size, chunk):
+        sl = idx[start:start + chunk]
+        tr = _trajectories(problem, H[sl], offsets, theta, friction)
+        contact = np.minimum(tr["cB"], tr["cBp"]) <= 0
+        i1 = _first(contact)
+        bad15, bad16, badAp = _first(tr["s15"] <= 0), _first(tr["s16"] <= 0), _first(tr["sAp"] <= 0)
+        for j, k in enumerate(sl):
+            d = float(deltas[k])
+            if push[start + j] <= 0:
+                out[k] = OffsetOutcome(d, "tips over while pushing", 0.0)
+                continue
+            n1 = int(i1[j])
+            if n1 == 0:
+                out[k] = OffsetOutcome(d, "jammed early", 0.0,
+                                       "B" if tr["cB"][j, 0] <= 0 else "B_prime")
+                continue
+            if n1 < theta.size:
+                # linear interpolation of the gap that closes first
+                g = np.minimum(tr["cB"][j], tr["cBp"][j])
+                g0, g1 = g[n1 - 1], g[n1]
+                frac = g0 / (g0 - g1) if np.isfinite(g0) and g0 != g1 else 1.0
+                th1 = theta[n1 - 1] + frac * (theta[n1] - theta[n1 - 1])
+                who = "B" if tr["cB"][j, n1] <= tr["cBp"][j, n1] else "B_prime"
+            else:
+                th1, who = math.inf, None
+            # first toppling failure before the first fixturing contact
+            fails = [(int(bad15[j]), "stalls: rolling condition (15) fails"),
+                     (int(bad16[j]), "ejected: A passes over the part (16)"),
+                     (int(badAp[j]), "A' leaves e_n")]
+            kf, why = min(fails)
+            if kf < n1:
+                out[k] = OffsetOutcome(d, why, math.degrees(theta[kf]), who)
+                continue
+            if th1 == math.inf:
+                out[k] = OffsetOutcome(d, "over-rotated", math.degrees(th_max), None)
+                continue
+            if th1 >= min(theta_T(problem, float(H[k, 1])), theta_e):
+                out[k] = OffsetOutcome(d, "falls away from A (theta_T/theta_E)",
+                                       math.degrees(th1), who)
+                continue
+            if th1 < problem.theta_d - tol:
+                out[k] = OffsetOutcome(d, "jammed early", math.degrees(th1), who)
+            elif th1 > problem.theta_d + tol:
+                out[k] = OffsetOutcome(d, "over-rotated", math.degrees(th1), who)
+            elif not closure_ok:
+                out[k] = OffsetOutcome(d, "no form closure", math.degrees(th1), who)
+            else:
+                out[k] = OffsetOutcome(d, ALIGNED, math.degrees(th1), who)
+    return out
+
+
+def _design_arrays(design: Design) -> tuple[np.ndarray, tuple[float, float]]:
+    h = design.heights
+    o = design.offsets
+    return (np.array([h["d_A"], h["d_A_prime"], h["d_B"], h["d_B_prime"]]),
+            (o["x_AB"], o["x_A_prime_B_prime"]))
+
+
+def _closure(problem: Problem, design: Design) -> tuple[bool, float]:
+    V = rotated_vertices(problem, problem.theta_d)[0]
+    ev = np.roll(V, -1, axis=0) - V
+    pts, nrm = [], []
+    for r in ROLES:
+        c = design.tips[r]
+        e = ev[c.edge - 1]
+        nrm.append(np.array([-e[1], e[0]]) / np.hypot(*e))  # inward: edge turned +90 deg
+        pts.append([c.x, c.z])
+    c_, s_ = math.cos(problem.theta_d), math.sin(problem.theta_d)
+    com = np.array([c_ * problem.com[0] - s_ * problem.com[1],
+                    s_ * problem.com[0] + c_ * problem.com[1]])
+    W = wrench_matrix(np.array(pts), np.array(nrm), com, problem.char_length)
+    ok = bool(form_closure_minors(W))
+    return ok, float(closure_margin(W)) if ok else 0.0
+
+
+def offset_response(problem: Problem, design: Design, delta: float, *,
+                    resolution_deg: float = DEFAULT_RESOLUTION_DEG) -> OffsetOutcome:
+    """Predict the outcome when the whole gripper is shifted by ``delta`` mm in height.
+
+    Rule (formulations/offset_response.md): A and A' topple the part with heights
+    ``d + delta``; the jaws stall at the first fixturing contact ``theta_1``; the result
+    is aligned iff toppling holds up to ``theta_1``, ``|theta_1 - theta_d|`` is within the
+    orientation tolerance and the four tips give form closure (a rigid shift of the
+    gripper leaves the four-tip grasp unchanged).
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem, example_design
+    >>> p = load_problem("fig11")
+    >>> offset_response(p, example_design("fig12"), 0.0).outcome
+    'aligned'
+    """
+    h, off = _design_arrays(design)
+    ok, _ = _closure(problem, design)
+    return _responses(problem, h, off, ok, np.array([float(delta)]), resolution_deg,
+                      problem.friction.grid())[0]
+
+
+def offset_window(problem: Problem, design: Design, *, step_mm: float = 0.05,
+                  max_mm: float | None = None, tol_mm: float = 0.002,
+                  resolution_deg: float = DEFAULT_RESOLUTION_DEG) -> tuple[float, float]:
+    """The largest interval ``[lo, hi]`` (mm) of aligned offsets around 0.
+
+    Scans outward from 0 in ``step_mm`` steps, then bisects each boundary to ``tol_mm``
+    (so the window is good to 0.01 mm).  ``(0, 0)`` when delta = 0 is not aligned.
+    """
+    h, off = _design_arrays(design)
+    ok, _ = _closure(problem, design)
+    fr = problem.friction.grid()
+    if max_mm is None:
+        max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
+
+    def aligned(ds: np.ndarray) -> np.ndarray:
+        return np.array([r.aligned for r in _responses(problem, h, off, ok, ds, resolution_deg, fr)])
+
+    if not aligned(np.array([0.0]))[0]:
+        return (0.0, 0.0)
+    ends = []
+    for sign in (-1.0, 1.0):
+        last, first_bad = 0.0, None
+        k = 1
+        batch = 16
+        while first_bad is None and last * sign < max_mm:
+            ds = sign * step_mm * np.arange(k, k + batch)
+            ds = ds[np.abs(ds) <= max_mm + 1e-12]
+            if ds.size == 0:
+                break
+            al = aligned(ds)
+            bad = np.flatnonzero(~al)
+            if bad.size:
+                first_bad = float(ds[bad[0]])
+                last = float(ds[bad[0] - 1]) if bad[0] > 0 else last
+            else:
+                last = float(ds[-1])
+            k += batch
+        if first_bad is None:
+            ends.append(last)
+            continue
+        a, b = last, first_bad
+        while abs(b - a) > tol_mm:
+            m = 0.5 * (a + b)
+            if aligned(np.array([m]))[0]:
+                a = m
+            else:
+                b = m
+        ends.append(a)
+    return (ends[0], ends[1])
+
+
+def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
+            window: bool = True, friction: np.ndarray | None = None) -> Certificate:
+    """Judge a design exactly (DESIGN.md): every condition, every friction value.
+
+    Parameters
+    ----------
+    problem : Problem
+    design : Design
+    resolution_deg : float
+        Theta step (deg) of the check.
+    window : bool
+        Also compute the offset window (the slow part).
+    friction : array (M, 2), optional
+        ``(mu_s, mu_t)`` values to check; default the problem's friction grid.
+
+    Returns
+    -------
+    Certificate
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem, example_design
+    >>> p = load_problem("fig11")
+    >>> cert = certify(p, example_design("fig12"), window=False)
+    >>> cert.valid, cert.tightest.name
+    (True, 'toppling (16)')
+    """
+    if design.problem is not problem and design.problem.to_dict() != problem.to_dict():
+        raise GripAlignError("design: its problem differs from the one given")
+    if not resolution_deg > 0:
+        raise GripAlignError(f"resolution_deg: must be > 0, got {resolution_deg}")
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    h, off = _design_arrays(design)
+    dA, dAp, dB, dBp = h
+    td = problem.theta_d
+    theta = _theta_grid(td, resolution_deg)
+    conds: list[Condition] = []
+
+    # roles of the contacts at theta_d
+    ch = chord(problem, td, h)
+    vis_ok = {
+        "A": int(ch.edge_right[0]) + 1 == design.tips["A"].edge,
+        "B": int(ch.edge_right[2]) + 1 == design.tips["B"].edge,
+        "A_prime": design.tips["A_prime"].edge == problem.n,
+        "B_prime": int(ch.edge_left[3]) + 1 == design.tips["B_prime"].edge,
+    }
+    wrong = [r for r, ok in vis_ok.items() if not ok]
+    conds.append(Condition("contact edges", not wrong, 0.0 if not wrong else -1.0, "-", None,
+                           "A, B on visible edges; A' on e_n; B' on an invisible edge"
+                           + (f"; wrong: {', '.join(wrong)}" if wrong else "")))
+    # vertex clearance epsilon
+    eps = problem.clearance
+    sl = {r: min(c.w - eps, problem.lengths[c.edge - 1] - eps - c.w) for r, c in design.tips.items()}
+    r_min = min(sl, key=sl.get)
+    conds.append(Condition("clearance epsilon", sl[r_min] >= -1e-9, sl[r_min], "mm",
+                           math.degrees(td), f"tightest: {r_min}"))
+    hmin = float(h.min())
+    conds.append(Condition("tips above table", hmin > 0, hmin, "mm", None))
+    # pushing phase
+    ps = float(pushing_slack(problem, dAp, fr))
+    conds.append(Condition("pushing phase", ps > 0, ps, "mm", 0.0,
+                           "A' slides the part without tipping it over v2"))
+    # critical angles
+    tT = theta_T(problem, dAp)
+    tE = theta_E(problem, dAp, fr)
+    conds.append(Condition("theta_d < theta_T", td < tT, math.degrees(tT - td), "deg", None))
+    conds.append(Condition("theta_d < theta_E", td < tE, math.degrees(tE - td), "deg", None))
+    # toppling along theta
+    tr = _trajectories(problem, h[None, :], off, theta, fr)
+    v, at = _argmin(tr["s15"][0], theta)
+    conds.append(Condition("toppling (15)", v > 0, v, "mm", at, "A above the rolling function"))
+    v, at = _argmin(tr["s16"][0], theta)
+    conds.append(Condition("toppling (16)", v > 0, v, "mm", at, "A below the top of the part"))
+    v, at = _argmin(tr["sAp"][0], theta)
+    conds.append(Condition("A' on e_n", v > 0, v, "mm", at, "A' below v_n"))
+    # accessibility: exact gaps before theta_d, and the approach at theta_d
+    rB, rBp = clearance_rates(problem, theta, dA, dAp, dB, dBp)
+    for name, gap, rate in (("accessibility B", tr["cB"][0], rB),
+                            ("accessibility B'", tr["cBp"][0], rBp)):
+        before = gap[:-1] / (td - theta[:-1])              # mm per rad until contact
+        end_rate = -float(rate[-1])
+        allv = np.append(before, end_rate)
+        k = int(np.argmin(allv))
+        conds.append(Condition(name, bool(np.all(allv > 0)), math.radians(1.0) * float(allv[k]),
+                               "mm/deg", math.degrees(theta[k]),
+                               "gap / remaining rotation stays positive until theta_d"))
+    paper_access = {"B": bool(np.all(rB < 0)), "B_prime": bool(np.all(rBp < 0))}
+    # form closure at theta_d
+    ok_fc, cm = _closure(problem, design)
+    conds.append(Condition("form closure", ok_fc, cm, "-", math.degrees(td),
+                           "signed minors of the wrench matrix share one sign"))
+
+    valid = all(c.ok for c in conds)
+    margin = min(c.slack for c in conds if c.unit == "mm")
+    crit = {"theta_C": math.degrees(problem.theta_C), "theta_l": math.degrees(problem.theta_l),
+            "theta_T": math.degrees(tT), "theta_E": math.degrees(tE)}
+    win = None
+    if window:
+        win = offset_window(problem, design, resolution_deg=resolution_deg) if valid else (0.0, 0.0)
+    return Certificate(valid, tuple(conds), float(margin), float(cm), win, crit, resolution_deg,
+                       paper_access)

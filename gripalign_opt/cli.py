@@ -1,0 +1,185 @@
+"""The ``gripalign`` command line tool.
+
+Exit codes: 0 success (for ``check``: the design is valid), 1 an invalid design,
+2 bad input (a one-line message on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Sequence
+
+from .errors import GripAlignError
+
+DEFAULT_PART = "fig11"
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="gripalign",
+        description="Design and check self-aligning gripper jaws (Zhang & Goldberg 2002). "
+                    "Units: mm and degrees.")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("parts", help="list the embedded parts")
+    p.add_argument("--json", action="store_true", help="print JSON")
+
+    p = sub.add_parser("info", help="critical angles and edges of a part")
+    p.add_argument("part", nargs="?", default=DEFAULT_PART,
+                   help=f"part file (.toml/.json) or embedded name (default {DEFAULT_PART})")
+    p.add_argument("--json", action="store_true", help="print JSON")
+
+    p = sub.add_parser("check", help="certify a design file")
+    p.add_argument("design", nargs="?", help="design JSON file (self-contained)")
+    p.add_argument("--example", metavar="NAME", help="check an embedded example design (fig12)")
+    p.add_argument("--json", action="store_true", help="print the certificate as JSON")
+    p.add_argument("--no-window", action="store_true", help="skip the offset window")
+    p.add_argument("-o", "--output", metavar="FILE",
+                   help="write the design with its certificate to FILE")
+    return ap
+
+
+def _cmd_parts(args: argparse.Namespace) -> int:
+    from .problem import embedded_parts, load_problem
+
+    rows = []
+    for name in embedded_parts():
+        p = load_problem(name)
+        rows.append({"name": name, "n": p.n, "theta_d_deg": p.theta_d_deg,
+                     "notes": p.spec.get("notes", "")})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    w = max(len(r["name"]) for r in rows)
+    print(f"{'part':<{w}}  edges  theta_d  notes")
+    for r in rows:
+        print(f"{r['name']:<{w}}  {r['n']:>5}  {r['theta_d_deg']:6.1f}°  {r['notes']}")
+    return 0
+
+
+def _info(problem) -> dict:
+    from .geometry import visible_edges
+
+    vis = visible_edges(problem, problem.theta_d)[0]
+    lo, hi = problem.friction.alpha_t
+    edges = []
+    for i in range(problem.n):
+        a, b = problem.vertices[i], problem.vertices[(i + 1) % problem.n]
+        edges.append({"edge": i + 1, "from": a.tolist(), "to": b.tolist(),
+                      "length_mm": float(problem.lengths[i]),
+                      "psi_deg": math.degrees(float(problem.psi[i])),
+                      "visible_at_theta_d": bool(vis[i])})
+    return {
+        "name": problem.name,
+        "theta_d_deg": problem.theta_d_deg,
+        "theta_C_deg": math.degrees(problem.theta_C),
+        "theta_l_deg": math.degrees(problem.theta_l),
+        "theta_E_deg_worst": math.degrees(problem.theta_C),
+        "theta_m_deg": math.degrees(min(problem.theta_C, math.pi - problem.omega - hi)),
+        "omega_deg": math.degrees(problem.omega),
+        "eta_deg": math.degrees(problem.eta),
+        "rho_mm": problem.rho,
+        "com": problem.com.tolist(),
+        "alpha_s_max_deg": math.degrees(problem.friction.alpha_s_max),
+        "alpha_t_deg": [math.degrees(lo), math.degrees(hi)],
+        "clearance_mm": problem.clearance,
+        "mirrored": problem.frame.mirrored,
+        "edges": edges,
+        "dropped_vertices": [list(v) for v in problem.dropped_vertices],
+    }
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .problem import load_problem
+
+    p = load_problem(args.part)
+    d = _info(p)
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    print(f"part {d['name']}: {p.n} edges, rotate {d['theta_d_deg']:.2f}° "
+          f"{'clockwise (solved on the mirror image)' if d['mirrored'] else 'counter-clockwise'}")
+    print(f"  omega = {d['omega_deg']:.2f}°, eta = {d['eta_deg']:.2f}°, rho = {d['rho_mm']:.2f} mm")
+    print(f"  theta_C = {d['theta_C_deg']:.2f}°  (COM above P; worst-case theta_E, since mu_s = 0 "
+          f"is in the bounds)")
+    print(f"  theta_l = {d['theta_l_deg']:.2f}°  (e_n reaches the table)")
+    print(f"  theta_m = {d['theta_m_deg']:.2f}°;  theta_T depends on d_A' (see `check`)")
+    print(f"  friction: alpha_s in [0, {d['alpha_s_max_deg']:.2f}]°, alpha_t in "
+          f"[{d['alpha_t_deg'][0]:.2f}, {d['alpha_t_deg'][1]:.2f}]°; clearance {p.clearance:g} mm")
+    print("  edge  from               to                 length   psi     at theta_d")
+    for e in d["edges"]:
+        side = "visible (A, B)" if e["visible_at_theta_d"] else "invisible (B')"
+        if e["edge"] == p.n:
+            side += ", A' on e_n"
+        fa = f"({e['from'][0]:.2f}, {e['from'][1]:.2f})"
+        fb = f"({e['to'][0]:.2f}, {e['to'][1]:.2f})"
+        print(f"  e{e['edge']:<3} {fa:<18} {fb:<18} {e['length_mm']:7.2f}  {e['psi_deg']:6.1f}°  "
+              f"{side}")
+    return 0
+
+
+def _print_certificate(design, cert) -> None:
+    print(f"design ({design.method}) for part {design.problem.name}: "
+          f"{'VALID' if cert.valid else 'INVALID'}")
+    for role, dist in design.snapped.items():
+        if dist > 1e-9:
+            print(f"  snapped {role} by {dist:.3f} mm onto e{design.tips[role].edge}")
+    print("  tips at theta_d (canonical frame, mm):")
+    for role, c in design.tips.items():
+        print(f"    {role:<8} x = {c.x:8.3f}  z = {c.z:8.3f}  on e{c.edge}, w = {c.w:.3f}")
+    o = design.offsets
+    print(f"  jaw offsets: x_AB = {o['x_AB']:.3f} mm, x_A'B' = {o['x_A_prime_B_prime']:.3f} mm")
+    t = cert.tightest
+    where = f" at theta = {t.theta_deg:.2f}°" if t.theta_deg is not None else ""
+    label = "first failure" if not cert.valid else "tightest condition"
+    print(f"  {label}: {t.name}{where}, slack {t.slack:.3f} {t.unit}")
+    print(f"  margin_mm = {cert.margin_mm:.3f}, closure_margin = {cert.closure_margin:.4f}")
+    if cert.offset_window_mm is not None:
+        lo, hi = cert.offset_window_mm
+        print(f"  offset window = [{lo:.2f}, {hi:.2f}] mm, half-width {cert.half_width_mm:.2f} mm")
+    print("  conditions:")
+    for c in cert.conditions:
+        at = f" at {c.theta_deg:.2f}°" if c.theta_deg is not None else ""
+        print(f"    [{'ok' if c.ok else 'FAIL'}] {c.name:<22} slack {c.slack:10.3f} {c.unit:<6}{at}")
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .certificate import certify
+    from .design import example_design, load_design
+
+    if (args.design is None) == (args.example is None):
+        raise GripAlignError("check: give a design file or --example NAME (one of them)")
+    design = example_design(args.example) if args.example else load_design(args.design)
+    cert = certify(design.problem, design, window=not args.no_window)
+    design = design.with_certificate(cert)
+    if args.output:
+        design.save(args.output)
+    if args.json:
+        print(json.dumps(design.to_dict()["certificate"], indent=2))
+    else:
+        _print_certificate(design, cert)
+    return 0 if cert.valid else 1
+
+
+_COMMANDS = {"parts": _cmd_parts, "info": _cmd_info, "check": _cmd_check}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``gripalign``; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except GripAlignError as exc:
+        print(f"gripalign: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("gripalign: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,361 @@
+"""Form closure of four frictionless point contacts in the plane (paper Sec. VI).
+
+Four unit inward normals ``n_k`` at contact points ``p_k`` hold a planar part in form
+closure iff some strictly positive ``lam`` balances their wrenches, ``W @ lam = 0``, with
+``W`` the 3 x 4 wrench matrix of :func:`wrench_matrix` *and* ``W`` has rank 3 (if the
+rank is lower, a positive balance can exist while the part still has a free motion, e.g.
+all four normals through one point leave the rotation about that point free).
+
+Two independent tests are provided and are checked against each other in the tests:
+
+* :func:`form_closure_minors`, the paper's O(1) test on the 3 x 3 minors of ``W``;
+* :class:`ClosureLP`, Trinkle's linear programme ``max d  s.t.  W lam = 0, lam >= d,
+  sum(lam) = 1`` (cvxpy + Clarabel), whose value ``d*`` is the *closure margin*:
+  0 means no form closure, 0.25 is the most balanced grasp possible with four contacts.
+
+Frame and units: points in mm in the (x, z) plane, torques counter-clockwise positive
+(``a x b = a_x b_z - a_z b_x``, the same convention as :mod:`gripalign_opt.toppling`),
+torque rows divided by the part's characteristic length (mm) so ``W`` is dimensionless.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import GripAlignError
+
+__all__ = [
+    "wrench_matrix",
+    "signed_minors",
+    "form_closure_minors",
+    "ClosureResult",
+    "ClosureLP",
+    "closure_margin",
+]
+
+_N_CONTACTS = 4
+
+
+def _as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GripAlignError(f"{name}: expected numbers with shape {shape}, got {value!r}") from None
+    if arr.shape != shape:
+        raise GripAlignError(f"{name}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise GripAlignError(f"{name}: must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _as_wrench(W: Any) -> np.ndarray:
+    return _as_array(W, (3, _N_CONTACTS), "W")
+
+
+def wrench_matrix(points: Any, normals: Any, com: Any, char_length: float) -> np.ndarray:
+    """Wrench matrix of four frictionless point contacts.
+
+    Column ``k`` is the unit wrench of contact ``k``:
+    ``(n_x, n_z, ((p_k - com) x n_k) / char_length)`` with the planar cross product
+    ``a x b = a_x b_z - a_z b_x`` (counter-clockwise torque positive).
+
+    Parameters
+    ----------
+    points : array_like, shape (4, 2), mm
+        Contact points ``(x, z)``.
+    normals : array_like, shape (4, 2)
+        Inward normals (pointing into the part).  They are normalised here, because a
+        normal of the wrong length would silently reweight the contact's wrench.
+    com : array_like, shape (2,), mm
+        Torque reference point, normally the part's centre of mass.  The form-closure
+        verdict and margin do not depend on it: moving it adds multiples of the force rows
+        to the torque row, which leaves the null space of ``W`` unchanged.
+    char_length : float, mm
+        Characteristic length (the part's largest COM-to-vertex distance), so that the
+        torque row is dimensionless and comparable to the force rows.
+
+    Returns
+    -------
+    ndarray, shape (3, 4), dimensionless
+
+    Raises
+    ------
+    GripAlignError
+        On wrong shapes, non-finite values, a zero normal or ``char_length <= 0``.
+
+    Examples
+    --------
+    A force along +x applied one unit above the COM turns the part clockwise:
+
+    >>> pts = [[0, 1], [1, 0], [0, -1], [-1, 0]]
+    >>> nrm = [[1, 0], [-1, 0], [0, 1], [0, -1]]
+    >>> wrench_matrix(pts, nrm, com=[0, 0], char_length=1.0)[:, 0]
+    array([ 1.,  0., -1.])
+    """
+    p = _as_array(points, (_N_CONTACTS, 2), "points")
+    n = _as_array(normals, (_N_CONTACTS, 2), "normals")
+    c = _as_array(com, (2,), "com")
+    try:
+        L = float(char_length)
+    except (TypeError, ValueError):
+        raise GripAlignError(f"char_length: expected a length in mm, got {char_length!r}") from None
+    if not (math.isfinite(L) and L > 0.0):
+        raise GripAlignError(f"char_length: must be a positive finite length in mm, got {L!r}")
+    norms = np.hypot(n[:, 0], n[:, 1])
+    if np.any(norms <= 0.0):
+        k = int(np.argmin(norms))
+        raise GripAlignError(f"normals[{k}]: must be a nonzero vector, got {n[k].tolist()}")
+    n = n / norms[:, None]
+    r = p - c
+    torque = r[:, 0] * n[:, 1] - r[:, 1] * n[:, 0]
+    return np.vstack([n[:, 0], n[:, 1], torque / L])
+
+
+def signed_minors(W: Any) -> np.ndarray:
+    """Signed 3 x 3 minors ``lam_k = (-1)^k det(W without column k)``, ``k = 0..3``.
+
+    The vector lies in the null space of ``W`` for every ``W`` (expanding the determinant
+    of ``W`` with one of its own rows stacked on top gives ``W @ lam = 0``), and spans it
+    when ``rank W = 3``.  The alternating sign matters: the paper's wording "all the
+    minors have the same sign" is loose and is only right for the *signed* minors; the
+    unsigned determinants of a form-closure grasp alternate in sign.
+
+    Parameters
+    ----------
+    W : array_like, shape (..., 3, 4)
+        Wrench matrices (any leading batch shape).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        In the units of ``W`` cubed (dimensionless for :func:`wrench_matrix` output).
+
+    Examples
+    --------
+    Two antipodal pairs with offset lines of action (a form-closure grasp of a square):
+    the plain determinants alternate in sign, the signed minors agree.
+
+    >>> W = np.array([[-1., 0., 1., 0.], [0., -1., 0., 1.], [.5, -.5, .5, -.5]])
+    >>> [round(float(np.linalg.det(np.delete(W, k, axis=1))), 6) for k in range(4)]
+    [-1.0, 1.0, -1.0, 1.0]
+    >>> lam = signed_minors(W)
+    >>> lam
+    array([-1., -1., -1., -1.])
+    >>> np.allclose(W @ lam, 0)
+    True
+    """
+    W = np.asarray(W, dtype=float)
+    if W.ndim < 2 or W.shape[-2:] != (3, _N_CONTACTS):
+        raise GripAlignError(f"W: expected shape (..., 3, 4), got {W.shape}")
+    keep = [[j for j in range(_N_CONTACTS) if j != k] for k in range(_N_CONTACTS)]
+    dets = np.stack([np.linalg.det(W[..., :, cols]) for cols in keep], axis=-1)
+    return dets * np.array([1.0, -1.0, 1.0, -1.0])
+
+
+def _minor_scale(W: np.ndarray) -> float:
+    # Hadamard's bound: no 3 x 3 minor exceeds the product of the row norms of W.  A
+    # relative test against the largest minor would be meaningless for rank < 3, where
+    # every minor is rounding noise; this scale is also exact under row scaling, so the
+    # verdict does not depend on char_length.
+    return float(np.prod(np.linalg.norm(W, axis=1)))
+
+
+def _is_nonzero(lam: np.ndarray, W: np.ndarray, rtol: float) -> np.ndarray:
+    return np.abs(lam) > rtol * _minor_scale(W)
+
+
+def form_closure_minors(W: Any, *, rtol: float = 1e-9) -> bool:
+    """The paper's O(1) form-closure test on the signed minors of ``W``.
+
+    Form closure holds iff all four signed minors (:func:`signed_minors`) are nonzero and
+    share one sign.  Nonzero means ``|lam_k| > rtol * prod_i ||W[i, :]||``, the right-hand
+    scale being Hadamard's bound on any 3 x 3 minor of ``W``.
+
+    Parameters
+    ----------
+    W : array_like, shape (3, 4)
+        Wrench matrix (:func:`wrench_matrix`).
+    rtol : float, optional
+        Relative threshold below which a minor counts as zero (default 1e-9).
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    Two antipodal pairs with offset lines of action (a "cross" grasp of a square):
+
+    >>> pts = [[1, 0.5], [0.5, 1], [-1, -0.5], [-0.5, -1]]
+    >>> nrm = [[-1, 0], [0, -1], [1, 0], [0, 1]]
+    >>> form_closure_minors(wrench_matrix(pts, nrm, [0, 0], 1.0))
+    True
+
+    Contacts at the side midpoints: all normals meet at the centre, so no closure.
+
+    >>> pts = [[1, 0], [0, 1], [-1, 0], [0, -1]]
+    >>> form_closure_minors(wrench_matrix(pts, nrm, [0, 0], 1.0))
+    False
+    """
+    W = _as_wrench(W)
+    lam = signed_minors(W)
+    if not np.all(_is_nonzero(lam, W, rtol)):
+        return False
+    return bool(np.all(lam > 0) or np.all(lam < 0))
+
+
+@dataclass(frozen=True)
+class ClosureResult:
+    """Outcome of one form-closure LP solve (:meth:`ClosureLP.solve`).
+
+    Attributes
+    ----------
+    status : str
+        cvxpy status string (``"optimal"``, ``"infeasible"``, ...) or
+        ``"solver_error"`` when the solver raised.
+    success : bool
+        True iff the solver reached ``"optimal"``.
+    margin : float
+        The raw LP value ``d*`` (dimensionless; may be negative or, for rank-deficient
+        ``W``, positive without form closure).  ``nan`` when no value is available
+        (infeasible LP or solver failure).
+    lam : ndarray, shape (4,), or None
+        Optimal contact force magnitudes, normalised to ``sum(lam) = 1``.
+    form_closure : bool
+        ``rank W == 3`` (some signed minor nonzero) and ``success`` and ``d* > tol``.
+    solve_time : float, s
+        Wall-clock time of the cvxpy solve call.
+    """
+
+    status: str
+    success: bool
+    margin: float
+    lam: np.ndarray | None = field(repr=False)
+    form_closure: bool
+    solve_time: float
+
+
+class ClosureLP:
+    """Trinkle's form-closure LP, built once and re-solved for each wrench matrix.
+
+    ``maximize d  subject to  W @ lam == 0,  lam >= d,  sum(lam) == 1``, with ``W`` a
+    ``cp.Parameter((3, 4))`` so the problem is DPP and cvxpy compiles it only once.
+
+    With ``rank W = 3`` the null space is one-dimensional and the LP has a single feasible
+    ``lam`` (the signed minors normalised to sum 1), so ``d* = min(lam) / sum(lam)``.
+    With lower rank the LP can be positive although the part is free to move (four
+    concurrent normals), which is why :attr:`ClosureResult.form_closure` also requires
+    rank 3.
+
+    Parameters
+    ----------
+    tol : float, optional
+        ``d*`` must exceed this for form closure (default 1e-9).
+    rtol : float, optional
+        Relative threshold of the rank test, as in :func:`form_closure_minors`.
+    solver_options : dict, optional
+        Extra keyword arguments for Clarabel.  The defaults tighten Clarabel's gap and
+        feasibility tolerances from 1e-8 to 1e-10, since a grasp with one zero minor has
+        ``d* = 0`` exactly and must not be reported as closure by solver slack.
+
+    Notes
+    -----
+    Not thread-safe: the parameter value is shared state.  Use one instance per thread.
+    """
+
+    _DEFAULT_SOLVER_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+
+    def __init__(self, *, tol: float = 1e-9, rtol: float = 1e-9,
+                 solver_options: dict[str, Any] | None = None) -> None:
+        import cvxpy as cp  # imported here: cvxpy takes about a second to import
+
+        self._cp = cp
+        self.tol = float(tol)
+        self.rtol = float(rtol)
+        self.solver_options = dict(self._DEFAULT_SOLVER_OPTIONS if solver_options is None
+                                   else solver_options)
+        self.W = cp.Parameter((3, _N_CONTACTS), name="W")
+        self.lam = cp.Variable(_N_CONTACTS, name="lam")
+        self.d = cp.Variable(name="d")
+        constraints = [self.W @ self.lam == 0, self.lam >= self.d, cp.sum(self.lam) == 1]
+        self.problem = cp.Problem(cp.Maximize(self.d), constraints)
+        if not self.problem.is_dpp():  # pragma: no cover - guards a future edit
+            raise RuntimeError("ClosureLP: the problem is not DPP; it would recompile per solve")
+
+    def solve(self, W: Any) -> ClosureResult:
+        """Solve the LP for one wrench matrix.
+
+        Parameters
+        ----------
+        W : array_like, shape (3, 4)
+            Wrench matrix (:func:`wrench_matrix`).
+
+        Returns
+        -------
+        ClosureResult
+            Never raises for a finite ``W``: infeasibility and solver failure are reported
+            in ``status`` with ``success=False``, ``margin=nan``, ``form_closure=False``.
+        """
+        cp = self._cp
+        W = _as_wrench(W)
+        self.W.value = W
+        t0 = time.perf_counter()
+        try:
+            self.problem.solve(solver=cp.CLARABEL, **self.solver_options)
+            status = str(self.problem.status)
+        except cp.error.SolverError:
+            status = "solver_error"
+        solve_time = time.perf_counter() - t0
+        success = status == cp.OPTIMAL
+        d_val = self.d.value if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) else None
+        margin = float(d_val) if d_val is not None else math.nan
+        lam = (np.array(self.lam.value, dtype=float)
+               if d_val is not None and self.lam.value is not None else None)
+        rank3 = bool(np.any(_is_nonzero(signed_minors(W), W, self.rtol)))
+        form_closure = bool(success and rank3 and margin > self.tol)
+        return ClosureResult(status=status, success=success, margin=margin, lam=lam,
+                             form_closure=form_closure, solve_time=solve_time)
+
+
+_default_lp: ClosureLP | None = None
+
+
+def _get_default_lp() -> ClosureLP:
+    global _default_lp
+    if _default_lp is None:
+        _default_lp = ClosureLP()
+    return _default_lp
+
+
+def closure_margin(W: Any, *, lp: ClosureLP | None = None) -> float:
+    """Form-closure margin: the LP value ``d*`` if form closure holds, else 0.0.
+
+    Dimensionless, in ``[0, 0.25]``: 0 means no form closure, 0.25 means all four contact
+    forces are equal in the balancing combination (the most balanced grasp possible).
+
+    Parameters
+    ----------
+    W : array_like, shape (3, 4)
+        Wrench matrix (:func:`wrench_matrix`).
+    lp : ClosureLP, optional
+        LP to solve with; by default one module-level instance, built on first use, so
+        repeated calls do not rebuild the cvxpy problem.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> pts = [[1, 0.5], [0.5, 1], [-1, -0.5], [-0.5, -1]]
+    >>> nrm = [[-1, 0], [0, -1], [1, 0], [0, 1]]
+    >>> round(closure_margin(wrench_matrix(pts, nrm, [0, 0], 1.0)), 6)
+    0.25
+    """
+    result = (lp if lp is not None else _get_default_lp()).solve(W)
+    return result.margin if result.form_closure else 0.0

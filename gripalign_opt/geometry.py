@@ -1,0 +1,170 @@
+"""Geometric functions of the part as it turns about P (formulations/geometry.md).
+
+All functions are vectorised over ``theta`` (rad, any shape broadcast to 1-D) and work in
+the canonical frame (mm).  Names follow the paper: ``X_i, Z_i`` rotated vertices,
+``V_i(theta)`` vertex functions, ``R(theta)`` radius function, ``xi_i = theta + psi_i``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .problem import Problem
+
+__all__ = [
+    "rotated_vertices",
+    "vertex_functions",
+    "radius_function",
+    "com_position",
+    "edge_angles",
+    "visible_edges",
+    "Chord",
+    "chord",
+    "theta_T",
+    "critical_angles",
+]
+
+
+def _theta(theta: float | np.ndarray) -> np.ndarray:
+    return np.atleast_1d(np.asarray(theta, dtype=float))
+
+
+def rotated_vertices(problem: Problem, theta: float | np.ndarray) -> np.ndarray:
+    """Vertices after a pure rotation by ``theta`` about P: ``(X_i, Z_i)``.
+
+    ``X_i = x_i cos(theta) - z_i sin(theta)``, ``Z_i = x_i sin(theta) + z_i cos(theta)``.
+
+    Returns
+    -------
+    ndarray, shape (n_theta, n, 2), mm
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem
+    >>> p = load_problem("fig11")
+    >>> rotated_vertices(p, np.pi / 2)[0, 1].round(6)  # v2 = (51.2, 0) turned a quarter
+    array([ 0. , 51.2])
+    """
+    th = _theta(theta)
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    x, z = problem.vertices[:, 0][None, :], problem.vertices[:, 1][None, :]
+    return np.stack([x * c - z * s, x * s + z * c], axis=-1)
+
+
+def vertex_functions(problem: Problem, theta: float | np.ndarray) -> np.ndarray:
+    """``V_i(theta)``: height of each vertex (mm), shape (n_theta, n)."""
+    return rotated_vertices(problem, theta)[..., 1]
+
+
+def com_position(problem: Problem, theta: float | np.ndarray) -> np.ndarray:
+    """COM after rotation, shape (n_theta, 2) (mm); ``x = t = rho cos(eta + theta)``."""
+    th = _theta(theta)
+    return np.stack([problem.rho * np.cos(problem.eta + th),
+                     problem.rho * np.sin(problem.eta + th)], axis=-1)
+
+
+def radius_function(problem: Problem, theta: float | np.ndarray) -> np.ndarray:
+    """``R(theta)``: height of the COM (mm), shape (n_theta,).
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem
+    >>> p = load_problem("fig11")
+    >>> abs(float(radius_function(p, p.theta_C)[0]) - p.rho) < 1e-9  # COM above P
+    True
+    """
+    return com_position(problem, theta)[:, 1]
+
+
+def edge_angles(problem: Problem, theta: float | np.ndarray) -> np.ndarray:
+    """``xi_i = theta + psi_i`` (rad), shape (n_theta, n)."""
+    return _theta(theta)[:, None] + problem.psi[None, :]
+
+
+def visible_edges(problem: Problem, theta: float | np.ndarray) -> np.ndarray:
+    """Edges seen from +X: ``0 < xi_i mod 2pi < pi``; bool, shape (n_theta, n)."""
+    return np.sin(edge_angles(problem, theta)) > 1e-12
+
+
+class Chord(NamedTuple):
+    """Where a horizontal line at height ``h`` meets the part (canonical, mm).
+
+    ``x_right``/``x_left`` are NaN where the line misses the part; ``edge_*`` are 0-based
+    edge indices (-1 where missed); ``w_*`` the distance along the edge from its start.
+    """
+
+    x_right: np.ndarray
+    edge_right: np.ndarray
+    w_right: np.ndarray
+    x_left: np.ndarray
+    edge_left: np.ndarray
+    w_left: np.ndarray
+
+
+def chord(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray) -> Chord:
+    """Ends of the chord of the rotated part at height ``h``.
+
+    The right end lies on a visible edge (where the right jaw's tips touch), the left end
+    on an invisible one.  ``theta`` and ``h`` broadcast to shape (n_theta,).
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem
+    >>> p = load_problem("fig11")
+    >>> c = chord(p, 0.0, 10.0)
+    >>> round(float(c.x_right[0]), 4), int(c.edge_right[0])  # on e2 = v2 -> v3
+    (53.4552, 1)
+    """
+    th = _theta(theta)
+    h = np.broadcast_to(np.asarray(h, dtype=float), np.broadcast_shapes(th.shape, np.shape(h)))
+    th = np.broadcast_to(th, h.shape)
+    P = rotated_vertices(problem, th)
+    a, b = P, np.roll(P, -1, axis=1)
+    za, zb = a[..., 1], b[..., 1]
+    hh = h[:, None]
+    dz = zb - za
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (hh - za) / dz
+    x = a[..., 0] + s * (b[..., 0] - a[..., 0])
+    up = (dz > 0) & (za < hh) & (hh <= zb)   # visible edge, lower vertex excluded
+    down = (dz < 0) & (zb <= hh) & (hh < za)  # invisible edge
+    out = []
+    for mask in (up, down):
+        any_ = mask.any(axis=1)
+        e = np.where(any_, np.argmax(mask, axis=1), -1)
+        rows = np.arange(len(h))
+        xe = np.where(any_, x[rows, np.maximum(e, 0)], np.nan)
+        we = np.where(any_, s[rows, np.maximum(e, 0)] * problem.lengths[np.maximum(e, 0)], np.nan)
+        out += [xe, e, we]
+    return Chord(*out)
+
+
+def theta_T(problem: Problem, d_A_prime: float) -> float:
+    """Critical angle where the COM is directly above A' (eq. 1), rad.
+
+    Solves ``rho cos(eta + theta) = d_A' / tan(omega + theta)`` for the first root in
+    ``(0, theta_l)``; returns ``theta_l`` when the COM never passes A'.
+    """
+    rho, eta, om = problem.rho, problem.eta, problem.omega
+
+    def f(t: float) -> float:
+        return rho * math.cos(eta + t) - d_A_prime / math.tan(om + t)
+
+    hi = problem.theta_l * (1 - 1e-9)
+    grid = np.linspace(0.0, hi, 721)
+    vals = np.array([f(t) for t in grid])
+    if vals[0] <= 0:
+        return 0.0
+    k = np.flatnonzero(vals <= 0)
+    if k.size == 0:
+        return problem.theta_l
+    return float(brentq(f, grid[k[0] - 1], grid[k[0]], xtol=1e-13))
+
+
+def critical_angles(problem: Problem) -> dict[str, float]:
+    """theta_C and theta_l (rad); theta_T, theta_E depend on the tips (see toppling)."""
+    return {"theta_C": problem.theta_C, "theta_l": problem.theta_l}

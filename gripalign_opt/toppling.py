@@ -1,0 +1,307 @@
+"""Toppling mechanics: the rolling function H_i, conditions (15)-(16), theta_E, pushing.
+
+See ``formulations/rolling_function.md``, ``toppling_conditions.md`` and
+``pushing_phase.md`` for the derivations.  In short: during toppling the part turns
+counter-clockwise about P while P slides right, so the table force at P lies on the left
+edge of its cone and the A' force on the cone edge set by the slip direction at A'.  With
+gravity (weight 1) these fix three wrenches; a toppling force ``c f`` at A balances them
+with magnitudes ``(c, a, p)``.  The rolling mode is consistent iff all three are
+positive.  By Cramer's rule each magnitude changes sign exactly when the line of ``f``
+passes through one vertex of the paper's triangle ``P0 P1 P2``, which gives the rolling
+function as an exact bound on the tip height.  Shapes: theta ``(T,)``, friction values
+``(M, 2)`` as ``(mu_s, mu_t)``, edges ``(n,)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .geometry import (_theta, chord, com_position, edge_angles, rotated_vertices,
+                       vertex_functions)
+from .problem import Problem
+
+__all__ = [
+    "RollingBounds",
+    "rolling_bounds",
+    "rolling_function",
+    "rolling_multipliers",
+    "theta_E",
+    "toppling_slacks",
+    "pushing_slack",
+]
+
+_INF = np.inf
+
+
+def _mode_wrenches(problem: Problem, theta: np.ndarray, d_A_prime: np.ndarray | float,
+                   mu_s: np.ndarray, mu_t: np.ndarray):
+    """Unit wrenches of the A' and P forces and the right-hand side b = -W_gravity.
+
+    Returns arrays with shape (T, M, 3).  Wrench of force F at point p:
+    ``(F_x, F_z, p_x F_z - p_z F_x)`` (torque about P, counter-clockwise positive).
+    """
+    th = theta[:, None]
+    phi = problem.omega + th                      # direction of P -> v_n
+    dAp = np.broadcast_to(np.asarray(d_A_prime, dtype=float), theta.shape)[:, None]
+    q = np.stack(np.broadcast_arrays(dAp / np.tan(phi), dAp), axis=-1)  # A' contact
+    alpha_t = np.arctan(mu_t)[None, :]
+    alpha_s = np.arctan(mu_s)[None, :]
+    # Slip at A': the contact moves away from P when cos(phi) < 0, so friction on the
+    # part points along P -> v_n (normal rotated toward phi); otherwise the other way.
+    sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
+    beta = phi - np.pi / 2 + sigma * alpha_t
+    ua = np.stack([np.cos(beta), np.sin(beta)], axis=-1)
+    qa = np.broadcast_to(q, ua.shape)
+    Wa = np.concatenate([ua, (qa[..., 0] * ua[..., 1] - qa[..., 1] * ua[..., 0])[..., None]], -1)
+    up = np.stack(np.broadcast_arrays(-np.sin(alpha_s), np.cos(alpha_s), 0.0 * alpha_s), -1)
+    Wp = np.broadcast_to(up, Wa.shape)
+    t = com_position(problem, theta)[:, 0][:, None]
+    b = np.stack(np.broadcast_arrays(0.0 * t, 1.0 + 0.0 * t, t + 0.0 * alpha_t), axis=-1)
+    b = np.broadcast_to(b, Wa.shape)
+    return Wa, Wp, b
+
+
+def _det_cols(c1: np.ndarray, c2: np.ndarray, c3: np.ndarray) -> np.ndarray:
+    return (c1[..., 0] * (c2[..., 1] * c3[..., 2] - c3[..., 1] * c2[..., 2])
+            - c2[..., 0] * (c1[..., 1] * c3[..., 2] - c3[..., 1] * c1[..., 2])
+            + c3[..., 0] * (c1[..., 1] * c2[..., 2] - c2[..., 1] * c1[..., 2]))
+
+
+def _affine_in_tau(fx, fz, c2, c3):
+    """det[(fx, fz, tau), c2, c3] = alpha + beta * tau; returns (alpha, beta)."""
+    alpha = fx * (c2[..., 1] * c3[..., 2] - c3[..., 1] * c2[..., 2]) \
+        - fz * (c2[..., 0] * c3[..., 2] - c3[..., 0] * c2[..., 2])
+    beta = c2[..., 0] * c3[..., 1] - c3[..., 0] * c2[..., 1]
+    return alpha, beta
+
+
+class RollingBounds(NamedTuple):
+    """Heights of the toppling tip A (mm) between which the rolling mode is consistent.
+
+    ``lo`` is the paper's ``H_i^*``; ``hi`` an upper bound (``inf`` in the ordinary
+    configuration).  Shape (T, n) for the worst case, or (T, M, n) per friction value.
+    Invisible edges get ``lo = inf``.
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float | np.ndarray,
+                   friction: np.ndarray | None = None, *, cone: str = "both",
+                   worst: bool = True) -> RollingBounds:
+    """Exact height bounds on A for the rolling mode, per edge.
+
+    Parameters
+    ----------
+    problem : Problem
+    theta : float or array (rad)
+    d_A_prime : float or array like theta
+        Height of the pushing tip A' (mm).
+    friction : array (M, 2), optional
+        ``(mu_s, mu_t)`` values; default the problem's friction grid (corners included).
+    cone : {"both", "left"}
+        Test every force in the toppling cone ("both" cone edges, exact) or only the
+        paper's left edge ``f_l``.
+    worst : bool
+        Reduce over friction values and cone edges (max of ``lo``, min of ``hi``).
+
+    Returns
+    -------
+    RollingBounds
+    """
+    th = _theta(theta)
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    mu_s, mu_t = fr[:, 0], fr[:, 1]
+    Wa, Wp, b = _mode_wrenches(problem, th, d_A_prime, mu_s, mu_t)   # (T, M, 3)
+    Dc = _det_cols(b, Wa, Wp)                                         # (T, M)
+    s = np.sign(Dc)[..., None]                                        # (T, M, 1)
+
+    V = rotated_vertices(problem, th)                                 # (T, n, 2)
+    X, Z = V[..., 0][:, None, :], V[..., 1][:, None, :]               # (T, 1, n)
+    xi = th[:, None, None] + problem.psi[None, None, :]
+    vis = np.sin(xi) > 1e-12
+    alpha_t = np.arctan(mu_t)[None, :, None]
+    sides = (1.0, -1.0) if cone == "both" else (1.0,)
+    lo = np.full(np.broadcast_shapes(Dc.shape + (1,), xi.shape), -_INF)
+    hi = np.full_like(lo, _INF)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cot = np.cos(xi) / np.sin(xi)
+        for sg in sides:
+            g = xi + np.pi / 2 + sg * alpha_t           # toppling force direction
+            fx, fz = np.cos(g), np.sin(g)
+            tau0 = (X - Z * cot) * fz                    # torque at height 0 on the edge line
+            k = fz * cot - fx                            # d tau / d h = cos(alpha)/sin(xi)
+            for c2, c3 in ((Wa, Wp), (b, Wp), (Wa, b)):  # D, D_a, D_p
+                al, be = _affine_in_tau(fx, fz, c2[:, :, None, :], c3[:, :, None, :])
+                # condition: s * (al + be * (tau0 + k h)) > 0
+                const = s * (al + be * tau0)
+                slope = s * be * k
+                root = -const / slope
+                lo = np.where(slope > 0, np.maximum(lo, root), lo)
+                hi = np.where(slope < 0, np.minimum(hi, root), hi)
+                bad = (slope == 0) & ~(const > 0)
+                lo = np.where(bad, _INF, lo)
+    lo = np.where((s != 0) & vis, lo, _INF)
+    lo = np.where(np.isnan(lo), _INF, lo)
+    hi = np.where(np.isnan(hi), -_INF, hi)
+    if worst:
+        return RollingBounds(lo.max(axis=1), hi.min(axis=1))
+    return RollingBounds(lo, hi)
+
+
+def rolling_function(problem: Problem, theta: float | np.ndarray, d_A_prime: float, *,
+                     mu_s: float | None = None, mu_t: float | None = None,
+                     cone: str = "left", truncate: bool = False) -> np.ndarray:
+    """The paper's rolling function ``H_i^*(theta)`` (or ``H_i`` with ``truncate``), mm.
+
+    With ``mu_s``/``mu_t`` given, for that exact friction; otherwise the worst case over
+    the problem's friction bounds.  ``truncate=True`` applies eq. (12): ``H_i = 0`` where
+    ``V_i(theta) > H_i^*``.  Shape (T, n); NaN on invisible edges.
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem
+    >>> p = load_problem("fig11")
+    >>> H = rolling_function(p, np.radians(10.0), 5.0, mu_s=0.1763, mu_t=0.0875)
+    >>> bool(np.isfinite(H[0, 1]) and H[0, 1] > 0)   # e2 needs a minimum height
+    True
+    """
+    fr = None
+    if mu_s is not None or mu_t is not None:
+        ms = problem.friction.mu_s_max if mu_s is None else mu_s
+        mt = problem.friction.mu_t_max if mu_t is None else mu_t
+        fr = np.array([[ms, mt]])
+    H = rolling_bounds(problem, theta, d_A_prime, fr, cone=cone).lo
+    vis = np.sin(edge_angles(problem, theta)) > 1e-12
+    H = np.where(vis, H, np.nan)
+    if truncate:
+        H = np.where(vertex_functions(problem, theta) > H, 0.0, H)
+    return H
+
+
+def rolling_multipliers(problem: Problem, theta: float, d_A_prime: float, d_A: float,
+                        mu_s: float, mu_t: float, side: float = 1.0) -> np.ndarray | None:
+    """Force magnitudes ``(c, a, p)`` at A, A', P for one configuration (weight = 1).
+
+    A brute-force 3x3 solve used to check :func:`rolling_bounds`; ``None`` when the
+    tip misses the part.  ``side`` picks the toppling cone edge (+1 = the paper's f_l).
+    """
+    th = np.array([theta])
+    ch = chord(problem, th, d_A)
+    e = int(ch.edge_right[0])
+    if e < 0:
+        return None
+    Wa, Wp, b = _mode_wrenches(problem, th, d_A_prime, np.array([mu_s]), np.array([mu_t]))
+    xi = theta + problem.psi[e]
+    g = xi + np.pi / 2 + side * math.atan(mu_t)
+    f = np.array([math.cos(g), math.sin(g)])
+    pA = np.array([ch.x_right[0], d_A])
+    WA = np.array([f[0], f[1], pA[0] * f[1] - pA[1] * f[0]])
+    M = np.column_stack([WA, Wa[0, 0], Wp[0, 0]])
+    return np.linalg.solve(M, b[0, 0])
+
+
+def theta_E(problem: Problem, d_A_prime: float, friction: np.ndarray | None = None) -> float:
+    """Critical angle beyond which the part falls away from A (eq. 14, corrected), rad.
+
+    The first angle at which the gravity line passes through P0, the meeting point of
+    the A' and P force lines (``det[b, W_A', W_P] = 0``): there A' and P alone hold the
+    part.  Worst (smallest) case over the friction values; ``theta_l`` if none.
+    With ``mu_s = 0`` in the bounds this is ``theta_C``.
+    """
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    hi = problem.theta_l * (1 - 1e-9)
+    grid = np.linspace(0.0, hi, 1441)
+
+    def dc(t: np.ndarray, m: slice) -> np.ndarray:
+        Wa, Wp, b = _mode_wrenches(problem, np.atleast_1d(t), d_A_prime, fr[m, 0], fr[m, 1])
+        return _det_cols(b, Wa, Wp)
+
+    D = dc(grid, slice(None))                             # (T, M)
+    best = problem.theta_l
+    for j in range(fr.shape[0]):
+        col = D[:, j]
+        flip = np.flatnonzero(np.sign(col) != np.sign(col[0]))
+        if col[0] == 0:
+            return 0.0
+        if flip.size:
+            k = flip[0]
+            r = brentq(lambda t: float(dc(np.array([t]), slice(j, j + 1))[0, 0]),
+                       grid[k - 1], grid[k], xtol=1e-13)
+            best = min(best, r)
+    return float(best)
+
+
+def toppling_slacks(problem: Problem, theta: np.ndarray, d_A: np.ndarray | float,
+                    d_A_prime: np.ndarray | float, friction: np.ndarray | None = None
+                    ) -> dict[str, np.ndarray]:
+    """Slacks (mm) of conditions (15) and (16) along ``theta`` for tips at d_A, d_A'.
+
+    Returns a dict of arrays of shape (T,): ``edge`` (0-based edge of A, -1 if missed),
+    ``s15`` = min(h - H_lo, H_hi - h) on that edge, ``s16`` = max_i V_i - h.
+    """
+    th = _theta(theta)
+    h = np.broadcast_to(np.asarray(d_A, dtype=float), th.shape)
+    rb = rolling_bounds(problem, th, d_A_prime, friction)
+    e = chord(problem, th, h).edge_right
+    rows = np.arange(th.size)
+    ee = np.maximum(e, 0)
+    s15 = np.minimum(h - rb.lo[rows, ee], rb.hi[rows, ee] - h)
+    s15 = np.where(e >= 0, s15, -_INF)
+    s16 = vertex_functions(problem, th).max(axis=1) - h
+    return {"edge": e, "s15": s15, "s16": s16}
+
+
+def pushing_slack(problem: Problem, d_A_prime: float | np.ndarray,
+                  friction: np.ndarray | None = None) -> np.ndarray:
+    """Slack (mm) of the pushing phase: A' alone slides the part without tipping it.
+
+    Before A touches, A' pushes the resting part to the right at height ``d_A'`` on e_n.
+    The part slides (table force on its cone edge, N >= 0) and must not tip over v2:
+    ``f * tau_v2(d) + tau_gravity >= 0`` with the A' force ``f d`` on the cone edge that
+    opposes the slip of a tipping motion (formulations/pushing_phase.md).  The slack is
+    ``h* - d_A'`` where ``h*`` is the tipping height; ``-inf`` if the push wedges the
+    part into the table.  Worst case over the friction values.  Shape like ``d_A_prime``.
+
+    Examples
+    --------
+    A 20 mm wide block pushed on its vertical side: ``h* = w mu_t + (w/2)(1 - mu_s mu_t)/mu_s``.
+
+    >>> from gripalign_opt.problem import Problem, Friction
+    >>> blk = Problem("block", [[0, 0], [20, 0], [20, 50], [0, 50]], [10, 25], 0.3,
+    ...               Friction(0.5, 0.2, 0.2))
+    >>> float(pushing_slack(blk, 0.0, np.array([[0.5, 0.2]]))[()])  # h* = 4 + 18
+    22.0
+    """
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    h = np.asarray(d_A_prime, dtype=float)
+    hh = h[..., None]
+    mu_s, mu_t = fr[:, 0], fr[:, 1]
+    om = problem.omega
+    x2 = problem.vertices[1, 0]
+    t0 = problem.com[0]
+    n = np.array([math.sin(om), -math.cos(om)])      # inward normal of e_n
+    tg = np.array([-math.cos(om), -math.sin(om)])    # v_n -> P
+    qx, qz = hh * math.cos(om) / math.sin(om), hh
+    vx, vz = qz, x2 - qx                              # clockwise rotation about v2
+    slip = (vx * tg[0] + vz * tg[1]) - (vx * n[0] + vz * n[1]) * tg[0] / n[0]
+    sgn = np.sign(slip)
+    dx = n[0] - sgn * mu_t * tg[0]
+    dz = n[1] - sgn * mu_t * tg[1]
+    nrm = np.hypot(dx, dz)
+    dx, dz = dx / nrm, dz / nrm
+    den = dx + mu_s * dz
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(den > 0, mu_s / den, np.inf)
+        N = 1.0 - f * dz
+        tau = f * ((qx - x2) * dz - qz * dx) + (x2 - t0)          # about v2
+        slope = f * (math.cos(om) / math.sin(om) * dz - dx)        # d tau / d h
+        slack = np.where(slope < 0, tau / -slope, np.where(tau >= 0, _INF, -_INF))
+        slack = np.where(f == 0, _INF, slack)
+    slack = np.where((den > 0) & (N >= 0), slack, -_INF)
+    return slack.min(axis=-1)
