@@ -65,7 +65,8 @@ def chord_end_rate(problem: Problem, theta: float | np.ndarray, h: float | np.nd
     X, Z = V[rows, ee, 0], V[rows, ee, 1]
     xi = th + problem.psi[ee]
     hh = np.broadcast_to(np.asarray(h, dtype=float), th.shape)
-    rate = -Z - X * np.cos(xi) / np.sin(xi) - (hh - Z) / np.sin(xi) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = -Z - X * np.cos(xi) / np.sin(xi) - (hh - Z) / np.sin(xi) ** 2
     return np.where(e >= 0, rate, np.nan)
 
 

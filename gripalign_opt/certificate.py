@@ -19,7 +19,7 @@ from .design import ROLES, Design
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices, theta_T, vertex_functions
 from .problem import Problem
-from .toppling import rolling_bounds, pushing_slack, theta_E
+from .toppling import pushing_slack, theta_E, toppling_slacks
 
 __all__ = ["Condition", "OffsetOutcome", "Certificate", "certify", "offset_response",
            "offset_window", "DEFAULT_RESOLUTION_DEG"]
@@ -149,18 +149,10 @@ def _trajectories(problem: Problem, H: np.ndarray, offsets: tuple[float, float],
     K, T = H.shape[0], theta.size
     th = np.tile(theta, K)
     dA, dAp, dB, dBp = (np.repeat(H[:, j], T) for j in range(4))
-    rb = rolling_bounds(problem, th, dAp, friction)
-    ch = chord(problem, th, dA)
-    e = ch.edge_right
-    rows = np.arange(th.size)
-    ee = np.maximum(e, 0)
-    s15 = np.where(e >= 0, np.minimum(dA - rb.lo[rows, ee], rb.hi[rows, ee] - dA), -np.inf)
-    V = vertex_functions(problem, th)
-    s16 = V.max(axis=1) - dA
-    sAp = V[:, -1] - dAp                      # A' stays on e_n: below v_n
-    cB = clearance_B(problem, th, dA, dB, offsets[0])
-    cBp = clearance_B_prime(problem, th, dAp, dBp, offsets[1])
-    out = {"s15": s15, "s16": s16, "sAp": sAp, "cB": cB, "cBp": cBp, "edge": e}
+    out = toppling_slacks(problem, th, dA, dAp, friction)
+    out["sAp"] = vertex_functions(problem, th)[:, -1] - dAp   # A' stays on e_n: below v_n
+    out["cB"] = clearance_B(problem, th, dA, dB, offsets[0])
+    out["cBp"] = clearance_B_prime(problem, th, dAp, dBp, offsets[1])
     return {k: v.reshape(K, T) for k, v in out.items()}
 
 

@@ -134,6 +134,7 @@ class Friction:
         Returns an array of shape ``(m, 2)``; values are equally spaced in cone angle.
         A degenerate bound (min == max) contributes one value.
         """
+        n = max(int(n), 2)
         a_s = np.unique(np.linspace(0.0, self.alpha_s_max, n))
         lo, hi = self.alpha_t
         a_t = np.unique(np.linspace(lo, hi, n))
@@ -298,10 +299,26 @@ class Problem:
         return math.degrees(self.theta_d)
 
     def scaled(self, s: float) -> "Problem":
-        """The same task on the part scaled by ``s`` about P (clearance scaled too)."""
+        """The same task on the part scaled by ``s`` about P (clearance scaled too).
+
+        The user-frame part file (``spec``) is scaled about P's user position, so that
+        ``Problem.from_spec(q.to_dict())`` rebuilds the scaled problem.
+        """
+        b = self.frame.b
+
+        def about_P(pts: Any) -> list:
+            return (b + s * (np.asarray(pts, dtype=float) - b)).tolist()
+
+        spec = dict(self.spec)
+        spec["vertices"] = about_P(spec["vertices"]) if "vertices" in spec else None
+        spec["com"] = about_P(spec["com"]) if "com" in spec else None
+        spec["clearance"] = self.clearance * s
+        spec = {k: v for k, v in spec.items() if v is not None}
+        dropped = tuple(tuple(q) for q in about_P(self.dropped_vertices)) \
+            if self.dropped_vertices else ()
         return Problem(self.name, self.vertices * s, self.com * s, self.theta_d, self.friction,
                        self.clearance * s, self.orientation_tolerance, self.direction,
-                       FrameTransform(self.frame.A, self.frame.b * s), dict(self.spec))
+                       self.frame, spec, dropped)
 
     def to_dict(self) -> dict[str, Any]:
         """The part-file fields (user frame), as JSON-ready data."""
@@ -335,11 +352,15 @@ class Problem:
         for req in ("vertices", "com", "theta_d_deg"):
             if req not in spec:
                 raise _err(req, "required field is missing")
+        if not isinstance(spec.get("notes", ""), str):
+            raise _err("notes", f"expected a string, got {spec['notes']!r}")
         name = spec.get("name", "part")
         if not isinstance(name, str) or not name.strip():
             raise _err("name", f"expected a non-empty string, got {name!r}")
 
         raw = spec["vertices"]
+        if isinstance(raw, np.ndarray):
+            raw = raw.tolist()
         if not isinstance(raw, (list, tuple)) or len(raw) < 3:
             raise _err("vertices", "need a list of at least 3 points [x, z]")
         pts = np.array([_point(p, f"vertices[{k}]") for k, p in enumerate(raw)])
@@ -365,7 +386,10 @@ class Problem:
         pts_m = pts @ mirror.T
         com_m = mirror @ com
         hull_idx = _convex_hull(pts_m, scale)
-        dropped = tuple(tuple(map(float, pts[k])) for k in range(len(pts)) if k not in set(hull_idx))
+        hull_pts = pts[hull_idx]
+        dropped = tuple(tuple(map(float, pts[k])) for k in range(len(pts))
+                        if k not in set(hull_idx)
+                        and not np.any(np.all(np.abs(hull_pts - pts[k]) <= 1e-12 * scale, axis=1)))
         if dropped and warn:
             shown = ", ".join(f"({x:g}, {z:g})" for x, z in dropped)
             warnings.warn(f"vertices: polygon is not convex (or has collinear points); using its "
@@ -376,18 +400,9 @@ class Problem:
             k = spec["resting_edge"]
             if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= len(pts):
                 raise _err("resting_edge", f"must be an edge index 1..{len(pts)}, got {k!r}")
-            a, b = k - 1, k % len(pts)
-            pos = {v: j for j, v in enumerate(hull_idx)}
-            if a not in pos or b not in pos:
-                raise _err("resting_edge", f"e{k} is not an edge of the convex hull")
-            ja, jb = pos[a], pos[b]
-            m = len(hull_idx)
-            if jb == (ja + 1) % m:
-                start = ja
-            elif ja == (jb + 1) % m:
-                start = jb
-            else:
-                raise _err("resting_edge", f"e{k} is not an edge of the convex hull")
+            start = _hull_edge_of(pts_m, hull_idx, k - 1, k % len(pts), scale)
+            if start is None:
+                raise _err("resting_edge", f"e{k} does not lie on an edge of the convex hull")
         else:
             hv = pts_m[hull_idx]
             zmin = hv[:, 1].min()
@@ -460,6 +475,8 @@ def _parse_friction(spec: Mapping[str, Any]) -> Friction:
         if mu_s < 0:
             raise _err("mu_s_max", f"must be >= 0, got {mu_s:g}")
         a_s = math.degrees(math.atan(mu_s))
+        if a_s >= 90.0:
+            raise _err("mu_s_max", f"too large ({mu_s:g}): the cone half-angle must be < 90 degrees")
     else:
         a_s = _finite_number(spec.get("alpha_s_max_deg", PAPER_ALPHA_S_MAX_DEG), "alpha_s_max_deg")
         if not 0 <= a_s < 90:
@@ -469,11 +486,34 @@ def _parse_friction(spec: Mapping[str, Any]) -> Friction:
         if lo < 0:
             raise _err("mu_t", f"must be >= 0, got {lo:g}")
         a_t = (math.degrees(math.atan(lo)), math.degrees(math.atan(hi)))
+        if a_t[1] >= 90.0:
+            raise _err("mu_t", f"too large ({hi:g}): the cone half-angle must be < 90 degrees")
     else:
         a_t = pair("alpha_t_deg") if "alpha_t_deg" in spec else PAPER_ALPHA_T_DEG
         if not (0 <= a_t[0] < 90 and 0 <= a_t[1] < 90):
             raise _err("alpha_t_deg", f"must be in [0, 90) degrees, got [{a_t[0]:g}, {a_t[1]:g}]")
     return Friction.from_angles(a_s, a_t)
+
+
+def _hull_edge_of(pts: np.ndarray, hull_idx: list[int], a: int, b: int, scale: float
+                  ) -> int | None:
+    """Position j of the hull edge hull[j] -> hull[j+1] that contains segment a-b."""
+    pa, pb = pts[a], pts[b]
+    if np.allclose(pa, pb):
+        return None
+    m = len(hull_idx)
+    for j in range(m):
+        u, v = pts[hull_idx[j]], pts[hull_idx[(j + 1) % m]]
+        d = v - u
+        L2 = float(d @ d)
+        ok = True
+        for q in (pa, pb):
+            t = float((q - u) @ d) / L2
+            off = abs(d[0] * (q - u)[1] - d[1] * (q - u)[0]) / math.sqrt(L2)
+            ok &= -1e-9 <= t <= 1 + 1e-9 and off <= 1e-9 * max(scale, 1.0)
+        if ok:
+            return j
+    return None
 
 
 def _convex_hull(pts: np.ndarray, scale: float) -> list[int]:

@@ -93,7 +93,7 @@ class RollingBounds(NamedTuple):
 
 def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float | np.ndarray,
                    friction: np.ndarray | None = None, *, cone: str = "both",
-                   worst: bool = True) -> RollingBounds:
+                   worst: bool = True, edge: np.ndarray | None = None) -> RollingBounds:
     """Exact height bounds on A for the rolling mode, per edge.
 
     Parameters
@@ -109,6 +109,8 @@ def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float
         paper's left edge ``f_l``.
     worst : bool
         Reduce over friction values and cone edges (max of ``lo``, min of ``hi``).
+    edge : int array like theta, optional
+        Evaluate only this edge (0-based) at each angle; the result then has one column.
 
     Returns
     -------
@@ -122,8 +124,13 @@ def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float
     s = np.sign(Dc)[..., None]                                        # (T, M, 1)
 
     V = rotated_vertices(problem, th)                                 # (T, n, 2)
+    psi = problem.psi[None, :]
+    if edge is not None:
+        sel = np.broadcast_to(np.asarray(edge), th.shape)[:, None]
+        V = np.take_along_axis(V, sel[..., None], axis=1)
+        psi = problem.psi[sel]
     X, Z = V[..., 0][:, None, :], V[..., 1][:, None, :]               # (T, 1, n)
-    xi = th[:, None, None] + problem.psi[None, None, :]
+    xi = (th[:, None] + psi)[:, None, :]
     vis = np.sin(xi) > 1e-12
     alpha_t = np.arctan(mu_t)[None, :, None]
     sides = (1.0, -1.0) if cone == "both" else (1.0,)
@@ -150,8 +157,39 @@ def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float
     lo = np.where(np.isnan(lo), _INF, lo)
     hi = np.where(np.isnan(hi), -_INF, hi)
     if worst:
-        return RollingBounds(lo.max(axis=1), hi.min(axis=1))
+        lo = lo.max(axis=1)
+        lo[_poles_in_box(problem, th, mu_s, mu_t)] = _INF
+        return RollingBounds(lo, hi.min(axis=1))
     return RollingBounds(lo, hi)
+
+
+def _poles_in_box(problem: Problem, theta: np.ndarray, mu_s: np.ndarray, mu_t: np.ndarray
+                  ) -> np.ndarray:
+    """Angles at which some friction value in the box puts P0 or P2 at infinity.
+
+    P0 runs off when the A' and P force lines are parallel
+    (``phi + sigma alpha_t - alpha_s = 0 mod pi``, the zero of eq. 9's denominator), P2
+    when the A' line is vertical (``phi + sigma alpha_t = 0 mod pi``).  Near such a
+    friction value the rolling bound is unbounded, so a grid could step over it: the
+    rolling mode cannot be guaranteed for the whole box at that angle.  (P1 runs off at
+    ``mu_s = 0``, a corner the grid always holds.)
+    """
+    a_s = np.arctan(mu_s)
+    a_t = np.arctan(mu_t)
+    s_lo, s_hi = float(a_s.min()), float(a_s.max())
+    t_lo, t_hi = float(a_t.min()), float(a_t.max())
+    phi = problem.omega + theta
+    sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
+    # range of phi + sigma*alpha_t - alpha_s over the box, and of phi + sigma*alpha_t
+    q_lo = phi + np.where(sigma > 0, t_lo, -t_hi)
+    q_hi = phi + np.where(sigma > 0, t_hi, -t_lo)
+    if s_lo == s_hi and t_lo == t_hi:
+        return np.zeros(theta.shape, dtype=bool)  # exact friction: poles have measure zero
+
+    def hits_multiple_of_pi(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        return np.floor(hi / np.pi) >= np.ceil(lo / np.pi)
+
+    return hits_multiple_of_pi(q_lo - s_hi, q_hi - s_lo) | hits_multiple_of_pi(q_lo, q_hi)
 
 
 def rolling_function(problem: Problem, theta: float | np.ndarray, d_A_prime: float, *,
@@ -247,12 +285,9 @@ def toppling_slacks(problem: Problem, theta: np.ndarray, d_A: np.ndarray | float
     """
     th = _theta(theta)
     h = np.broadcast_to(np.asarray(d_A, dtype=float), th.shape)
-    rb = rolling_bounds(problem, th, d_A_prime, friction)
     e = chord(problem, th, h).edge_right
-    rows = np.arange(th.size)
-    ee = np.maximum(e, 0)
-    s15 = np.minimum(h - rb.lo[rows, ee], rb.hi[rows, ee] - h)
-    s15 = np.where(e >= 0, s15, -_INF)
+    rb = rolling_bounds(problem, th, d_A_prime, friction, edge=np.maximum(e, 0))
+    s15 = np.where(e >= 0, np.minimum(h - rb.lo[:, 0], rb.hi[:, 0] - h), -_INF)
     s16 = vertex_functions(problem, th).max(axis=1) - h
     return {"edge": e, "s15": s15, "s16": s16}
 
