@@ -46,6 +46,13 @@ class Condition:
     theta_deg: float | None = None
     detail: str = ""
 
+    def __post_init__(self) -> None:
+        # numpy scalars would leak into JSON
+        object.__setattr__(self, "ok", bool(self.ok))
+        object.__setattr__(self, "slack", float(self.slack))
+        if self.theta_deg is not None:
+            object.__setattr__(self, "theta_deg", float(self.theta_deg))
+
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "ok": self.ok, "slack": _num(self.slack), "unit": self.unit,
                 "theta_deg": _num(self.theta_deg), "detail": self.detail}

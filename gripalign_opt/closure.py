@@ -157,24 +157,30 @@ def signed_minors(W: Any) -> np.ndarray:
     return dets * np.array([1.0, -1.0, 1.0, -1.0])
 
 
-def _minor_scale(W: np.ndarray) -> float:
-    # Hadamard's bound: no 3 x 3 minor exceeds the product of the row norms of W.  A
-    # relative test against the largest minor would be meaningless for rank < 3, where
-    # every minor is rounding noise; this scale is also exact under row scaling, so the
-    # verdict does not depend on char_length.
-    return float(np.prod(np.linalg.norm(W, axis=1)))
-
-
-def _is_nonzero(lam: np.ndarray, W: np.ndarray, rtol: float) -> np.ndarray:
-    return np.abs(lam) > rtol * _minor_scale(W)
+def _has_rank3(lam: np.ndarray, W: np.ndarray, rtol: float) -> bool:
+    # Compared with Hadamard's bound (no 3 x 3 minor exceeds the product of the row
+    # norms), not with the largest minor: for rank < 3 every minor is rounding noise and
+    # a relative test among them would be meaningless.  The bound scales exactly like the
+    # minors under row scaling, so the verdict does not depend on char_length.
+    norms = np.linalg.norm(W, axis=1)
+    if np.any(norms == 0.0):
+        return False
+    # divided one norm at a time: the product can underflow for absurdly small rows
+    return bool(np.max(np.abs(lam)) / norms[0] / norms[1] / norms[2] > rtol)
 
 
 def form_closure_minors(W: Any, *, rtol: float = 1e-9) -> bool:
     """The paper's O(1) form-closure test on the signed minors of ``W``.
 
-    Form closure holds iff all four signed minors (:func:`signed_minors`) are nonzero and
-    share one sign.  Nonzero means ``|lam_k| > rtol * prod_i ||W[i, :]||``, the right-hand
-    scale being Hadamard's bound on any 3 x 3 minor of ``W``.
+    Form closure holds iff all four signed minors ``lam`` (:func:`signed_minors`) are
+    nonzero and share one sign.  Numerically, with ``s = sum(lam)``:
+
+    * rank 3: ``max |lam_k| > rtol * prod_i ||W[i, :]||`` (Hadamard's bound on any
+      3 x 3 minor, so the test is unchanged by scaling a row of ``W``);
+    * nonzero and one sign: ``lam_k / s > rtol`` for every ``k``, i.e. the closed-form
+      LP value ``min(lam / s)`` exceeds ``rtol``.  Measuring "zero" relative to
+      ``sum(lam)`` rather than to the largest minor makes this the same threshold as the
+      LP's ``tol`` in :class:`ClosureLP`, so the two tests agree up to solver accuracy.
 
     Parameters
     ----------
@@ -204,9 +210,30 @@ def form_closure_minors(W: Any, *, rtol: float = 1e-9) -> bool:
     """
     W = _as_wrench(W)
     lam = signed_minors(W)
-    if not np.all(_is_nonzero(lam, W, rtol)):
+    if not _has_rank3(lam, W, rtol):
         return False
-    return bool(np.all(lam > 0) or np.all(lam < 0))
+    total = float(lam.sum())
+    if total == 0.0:
+        return False
+    return bool(np.all(lam / total > rtol))
+
+
+def _row_space_basis(W: np.ndarray, cut: float) -> np.ndarray:
+    """Orthonormal rows spanning the row space of ``W`` (3 x 4, zero rows padded).
+
+    ``W lam = 0`` and ``basis lam = 0`` have the same solutions, but the LP's feasibility
+    tolerance acts on the residual: with the raw rows, moving the torque reference far
+    from the contacts (or a tiny char_length) makes one row dominate, and the solver then
+    accepts a balance that is off by 1e-10 times that row, enough to report closure for
+    a set whose exact balance has a zero entry.  Rows are first scaled to unit norm so a
+    legitimately small row is not mistaken for a rank drop; singular values below
+    ``cut`` times the largest are dropped (W has rank < 3 numerically).
+    """
+    norms = np.linalg.norm(W, axis=1, keepdims=True)
+    Wn = np.divide(W, norms, out=np.zeros_like(W), where=norms > 0)
+    _, S, Vt = np.linalg.svd(Wn, full_matrices=False)
+    keep = S > cut * S[0] if S[0] > 0 else np.zeros(S.shape, dtype=bool)
+    return Vt * keep[:, None]
 
 
 @dataclass(frozen=True)
@@ -247,15 +274,21 @@ class ClosureLP:
     ``cp.Parameter((3, 4))`` so the problem is DPP and cvxpy compiles it only once.
 
     With ``rank W = 3`` the null space is one-dimensional and the LP has a single feasible
-    ``lam`` (the signed minors normalised to sum 1), so ``d* = min(lam) / sum(lam)``.
-    With lower rank the LP can be positive although the part is free to move (four
-    concurrent normals), which is why :attr:`ClosureResult.form_closure` also requires
-    rank 3.
+    ``lam`` (the signed minors scaled to sum 1), so ``d* = min(lam / sum(lam))`` for
+    ``lam`` = :func:`signed_minors`.  With lower rank the LP can be positive although the
+    part is free to move (four concurrent normals give ``d* = 0.25`` for the square), which
+    is why :attr:`ClosureResult.form_closure` also requires rank 3.
+
+    The parameter is given an orthonormal basis of the row space of ``W`` (same null
+    space, so the same LP value) rather than ``W`` itself, so that the solver's
+    feasibility tolerance means the same thing whatever the torque reference point and
+    char_length; see ``_row_space_basis``.
 
     Parameters
     ----------
     tol : float, optional
-        ``d*`` must exceed this for form closure (default 1e-9).
+        ``d*`` must exceed this for form closure (default 1e-9; keep it equal to the
+        ``rtol`` of :func:`form_closure_minors` for the two tests to agree).
     rtol : float, optional
         Relative threshold of the rank test, as in :func:`form_closure_minors`.
     solver_options : dict, optional
@@ -303,7 +336,9 @@ class ClosureLP:
         """
         cp = self._cp
         W = _as_wrench(W)
-        self.W.value = W
+        # With unit rows, ||signed minors||_2 = s0 s1 s2 <= 3 s2 (Cauchy-Binet), so a
+        # singular value cut at rtol/10 only drops rows that the rank test rejects anyway.
+        self.W.value = _row_space_basis(W, cut=self.rtol / 10.0)
         t0 = time.perf_counter()
         try:
             self.problem.solve(solver=cp.CLARABEL, **self.solver_options)
@@ -316,7 +351,7 @@ class ClosureLP:
         margin = float(d_val) if d_val is not None else math.nan
         lam = (np.array(self.lam.value, dtype=float)
                if d_val is not None and self.lam.value is not None else None)
-        rank3 = bool(np.any(_is_nonzero(signed_minors(W), W, self.rtol)))
+        rank3 = _has_rank3(signed_minors(W), W, self.rtol)
         form_closure = bool(success and rank3 and margin > self.tol)
         return ClosureResult(status=status, success=success, margin=margin, lam=lam,
                              form_closure=form_closure, solve_time=solve_time)

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices
-from .problem import Problem, load_problem
+from .problem import Problem, _point, load_problem
 
 if TYPE_CHECKING:
     from .certificate import Certificate
@@ -117,12 +117,7 @@ class Design:
                 if "x" not in pt or "z" not in pt:
                     raise GripAlignError(f"tips.{role}: needs x and z")
                 pt = (pt["x"], pt["z"])
-            try:
-                p = np.array([float(pt[0]), float(pt[1])])
-            except (TypeError, ValueError, IndexError):
-                raise GripAlignError(f"tips.{role}: expected a point [x, z], got {pt!r}") from None
-            if not np.all(np.isfinite(p)):
-                raise GripAlignError(f"tips.{role}: must be finite, got {pt!r}")
+            p = _point(pt, f"tips.{role}")
             s = np.clip(np.einsum("ij,ij->i", p - a, ev) / L ** 2, 0.0, 1.0)
             q = a + s[:, None] * ev
             d = np.hypot(*(q - p).T)
@@ -140,8 +135,6 @@ class Design:
             "heights": self.heights,
             "offsets": self.offsets,
         }
-        if self.snapped:
-            out["snapped_mm"] = dict(self.snapped)
         out["certificate"] = None if self.certificate is None else self.certificate.to_dict()
         out["problem"] = self.problem.to_dict()
         return out

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import null_space
 from scipy.spatial import ConvexHull
@@ -60,12 +60,14 @@ def _minors_margin(W: np.ndarray) -> float:
 def _check_agreement(lp: ClosureLP, W: np.ndarray) -> tuple[bool, ClosureResult]:
     by_minors = form_closure_minors(W)
     res = lp.solve(W)
-    assert res.form_closure == by_minors, (W, signed_minors(W), res)
+    lam = signed_minors(W)
+    assert res.form_closure == by_minors, (W, lam, res)
     if by_minors:
+        # plain comparisons: this runs thousands of times and assert_allclose is slow
+        lam_n = lam / lam.sum()
         assert res.success
-        assert res.margin == pytest.approx(_minors_margin(W), abs=MARGIN_ATOL)
-        lam = signed_minors(W)
-        np.testing.assert_allclose(res.lam, lam / lam.sum(), atol=MARGIN_ATOL)
+        assert abs(res.margin - lam_n.min()) <= MARGIN_ATOL, (res.margin, lam_n)
+        assert np.max(np.abs(res.lam - lam_n)) <= MARGIN_ATOL, (res.lam, lam_n)
     return by_minors, res
 
 
@@ -386,17 +388,39 @@ def test_verdict_and_margin_invariant_under_com_and_char_length(pts, ang, com, s
     L = float(np.max(np.linalg.norm(pts - com, axis=1))) + 1.0
     W0 = wrench_matrix(pts, nrm, com, L)
     W1 = wrench_matrix(pts, nrm, com + np.array(shift), L * factor)
+    # Moving the reference point is a row operation and char_length a row scaling: the
+    # minors change only by the factor, up to rounding of the larger of the two matrices.
+    hadamard = max(_hadamard(W0), factor * _hadamard(W1))
+    np.testing.assert_allclose(signed_minors(W1) * factor, signed_minors(W0),
+                               rtol=1e-10, atol=1e-13 * hadamard)
+    # Within a few digits of the verdict boundary both tests lose them to rounding (the
+    # shift can make W ill-conditioned); hypothesis finds such sets, e.g. contacts 1e-8 mm
+    # apart, so the exact verdict comparison is made only away from the boundary.
+    assume(all(_clear_of_boundary(W) for W in (W0, W1)))
     v0, v1 = form_closure_minors(W0), form_closure_minors(W1)
     assert v0 == v1
-    # moving the reference point is a row operation: the minors themselves do not change
-    np.testing.assert_allclose(signed_minors(W1) * factor, signed_minors(W0),
-                               atol=1e-9 * np.prod(np.linalg.norm(W0, axis=1)))
     r0, r1 = lp.solve(W0), lp.solve(W1)
     assert r0.form_closure == r1.form_closure == v0
     if v0:
         assert r1.margin == pytest.approx(r0.margin, abs=MARGIN_ATOL)
     assert closure_margin(W1, lp=lp) == pytest.approx(closure_margin(W0, lp=lp),
                                                       abs=MARGIN_ATOL)
+
+
+def _hadamard(W: np.ndarray) -> float:
+    return float(np.prod(np.linalg.norm(W, axis=1)))
+
+
+def _clear_of_boundary(W: np.ndarray, gap: float = 1e-6) -> bool:
+    """Rank measure and closed-form margin are each either exactly degenerate or > gap."""
+    lam = signed_minors(W)
+    h = _hadamard(W)
+    rank_measure = np.max(np.abs(lam)) / h if h > 0 else 0.0
+    if rank_measure < 1e-13:
+        return True     # rank < 3 up to rounding: both verdicts are surely False
+    if rank_measure < gap or abs(lam.sum()) < gap * np.abs(lam).sum():
+        return False
+    return bool(np.all(np.abs(lam) > gap * np.abs(lam).sum()))
 
 
 _LP_FOR_HYPOTHESIS: list[ClosureLP] = []

@@ -1,0 +1,107 @@
+"""Geometric functions against brute force."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gripalign_opt import load_problem
+from gripalign_opt._random import random_problem
+from gripalign_opt.geometry import (chord, com_position, radius_function, rotated_vertices,
+                                    theta_T, vertex_functions, visible_edges)
+
+FIG11 = np.array([[0, 0], [51.2, 0], [64.1, 57.2], [37.5, 96.2], [-32.2, 44.6]])
+
+
+def _rot(t):
+    return np.array([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]])
+
+
+def _inside(poly, pts):
+    """Brute-force point-in-convex-polygon (CCW) test."""
+    a = poly
+    e = np.roll(poly, -1, axis=0) - poly
+    rel = pts[:, None, :] - a[None, :, :]
+    cross = e[None, :, 0] * rel[..., 1] - e[None, :, 1] * rel[..., 0]
+    return np.all(cross >= -1e-9, axis=1)
+
+
+def test_fig11_critical_angles_closed_form():
+    p = load_problem("fig11")
+    assert np.allclose(p.vertices, FIG11)
+    assert math.degrees(p.theta_C) == pytest.approx(90 - math.degrees(math.atan2(42.3, 21.9)))
+    assert math.degrees(p.theta_l) == pytest.approx(180 - math.degrees(math.atan2(44.6, -32.2)))
+    assert math.degrees(p.theta_C) == pytest.approx(27.37, abs=0.01)
+    assert math.degrees(p.theta_l) == pytest.approx(54.17, abs=0.01)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_rotated_vertices_match_rotation_matrix(seed):
+    rng = np.random.default_rng(seed)
+    p = random_problem(rng)
+    th = rng.uniform(-1, 2, 7)
+    V = rotated_vertices(p, th)
+    for k, t in enumerate(th):
+        assert np.allclose(V[k], p.vertices @ _rot(t).T)
+        assert np.allclose(vertex_functions(p, t)[0], (p.vertices @ _rot(t).T)[:, 1])
+        assert np.allclose(com_position(p, t)[0], _rot(t) @ p.com)
+
+
+def test_radius_function_peaks_at_theta_C():
+    p = load_problem("fig11")
+    th = np.linspace(0, p.theta_l, 20001)
+    R = radius_function(p, th)
+    assert th[np.argmax(R)] == pytest.approx(p.theta_C, abs=1e-4)
+    assert R.max() == pytest.approx(p.rho, rel=1e-9)
+    assert com_position(p, p.theta_C)[0, 0] == pytest.approx(0, abs=1e-9)
+    assert vertex_functions(p, p.theta_l)[0, -1] == pytest.approx(0, abs=1e-9)  # e_n on table
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_chord_against_brute_force(seed):
+    rng = np.random.default_rng(100 + seed)
+    p = random_problem(rng)
+    for _ in range(5):
+        t = rng.uniform(0, p.theta_d)
+        poly = p.vertices @ _rot(t).T
+        h = rng.uniform(0.01, poly[:, 1].max() - 0.01)
+        ch = chord(p, t, h)
+        # bisection on the half-plane containment along the horizontal line
+        inner = poly[:, 0].min() + (poly[:, 0].max() - poly[:, 0].min()) * np.linspace(0, 1, 4001)
+        pts = np.c_[inner, np.full_like(inner, h)]
+        ins = _inside(poly, pts)
+        assert ins.any()
+        xs = inner[ins]
+        step = inner[1] - inner[0]
+        assert ch.x_right[0] == pytest.approx(xs.max(), abs=step)
+        assert ch.x_left[0] == pytest.approx(xs.min(), abs=step)
+        # the reported edge and w give back the point
+        for x, e, w in ((ch.x_right[0], ch.edge_right[0], ch.w_right[0]),
+                        (ch.x_left[0], ch.edge_left[0], ch.w_left[0])):
+            a, b = poly[e], poly[(e + 1) % p.n]
+            q = a + w * (b - a) / np.linalg.norm(b - a)
+            assert q == pytest.approx([x, h], abs=1e-9)
+        assert visible_edges(p, t)[0, ch.edge_right[0]]
+        assert not visible_edges(p, t)[0, ch.edge_left[0]]
+
+
+def test_chord_misses_above_the_part():
+    p = load_problem("fig11")
+    ch = chord(p, 0.0, 200.0)
+    assert np.isnan(ch.x_right[0]) and ch.edge_right[0] == -1
+
+
+@pytest.mark.parametrize("name,d", [("fig11", 4.0), ("fig11", 20.0), ("tall_thin", 10.0),
+                                    ("many_vertices", 8.0)])
+def test_theta_T_com_above_A_prime(name, d):
+    p = load_problem(name)
+    tT = theta_T(p, d)
+    if tT >= p.theta_l:
+        # COM never passes A': check on a grid that it stays right of A'
+        th = np.linspace(0, p.theta_l * 0.999, 400)
+        xa = d / np.tan(p.omega + th)
+        assert np.all(com_position(p, th)[:, 0] > xa)
+        return
+    xa = d / math.tan(p.omega + tT)
+    assert com_position(p, tT)[0, 0] == pytest.approx(xa, abs=1e-7)
+    assert chord(p, tT, d).x_left[0] == pytest.approx(xa, abs=1e-7)  # A' on e_n there
