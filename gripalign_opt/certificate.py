@@ -17,7 +17,7 @@ from .accessibility import clearance_B, clearance_B_prime, clearance_rates
 from .closure import closure_margin, form_closure_minors, wrench_matrix
 from .design import ROLES, Design
 from .errors import GripAlignError
-from .geometry import chord, rotated_vertices, theta_T, vertex_functions
+from .geometry import chord, com_position, rotated_vertices, theta_T, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, theta_E, toppling_slacks
 
@@ -147,19 +147,25 @@ def _argmin(values: np.ndarray, theta: np.ndarray) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------- batch evaluation
-def _trajectories(problem: Problem, H: np.ndarray, offsets: tuple[float, float],
-                  theta: np.ndarray, friction: np.ndarray) -> dict[str, np.ndarray]:
-    """Condition values along theta for K height sets ``H`` (K, 4) = (d_A, d_A', d_B, d_B').
+def _trajectories(problem: Problem, H: np.ndarray, O: np.ndarray, theta: np.ndarray,
+                  friction: np.ndarray) -> dict[str, np.ndarray]:
+    """Condition values along theta for K designs.
 
-    Returns arrays of shape (K, T).
+    ``H`` (K, 4) heights ``(d_A, d_A', d_B, d_B')``, ``O`` (K, 2) offsets
+    ``(x_AB, x_A'B')``.  Returns arrays of shape (K, T).
     """
     K, T = H.shape[0], theta.size
     th = np.tile(theta, K)
     dA, dAp, dB, dBp = (np.repeat(H[:, j], T) for j in range(4))
+    xAB, xApBp = np.repeat(O[:, 0], T), np.repeat(O[:, 1], T)
     out = toppling_slacks(problem, th, dA, dAp, friction)
     out["sAp"] = vertex_functions(problem, th)[:, -1] - dAp   # A' stays on e_n: below v_n
-    out["cB"] = clearance_B(problem, th, dA, dB, offsets[0])
-    out["cBp"] = clearance_B_prime(problem, th, dAp, dBp, offsets[1])
+    # theta_T (COM above A') and the worst-case theta_E = theta_C (COM above P; mu_s = 0 is
+    # in every friction box): past either the part falls away from A
+    t = com_position(problem, th)[:, 0]
+    out["sF"] = t - np.maximum(0.0, dAp / np.tan(problem.omega + th))
+    out["cB"] = clearance_B(problem, th, dA, dB, xAB)
+    out["cBp"] = clearance_B_prime(problem, th, dAp, dBp, xApBp)
     return {k: v.reshape(K, T) for k, v in out.items()}
 
 
@@ -169,76 +175,119 @@ def _first(mask: np.ndarray) -> np.ndarray:
     return np.where(any_, np.argmax(mask, axis=-1), mask.shape[-1])
 
 
-def _responses(problem: Problem, design_h: np.ndarray, offsets: tuple[float, float],
-               closure_ok: bool, deltas: np.ndarray, resolution_deg: float,
-               friction: np.ndarray) -> list[OffsetOutcome]:
-    """Offset responses for many deltas (rule: formulations/offset_response.md)."""
+_CODE = {name: i for i, name in enumerate(OUTCOMES)}
+
+
+def _response_batch(problem: Problem, H: np.ndarray, O: np.ndarray, closure_ok: np.ndarray,
+                    resolution_deg: float, friction: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offset responses of K shifted designs (rule: formulations/offset_response.md).
+
+    ``H`` (K, 4) the shifted heights, ``O`` (K, 2) the offsets, ``closure_ok`` (K,).
+    Returns ``(code, theta_final, who)``: outcome index into ``OUTCOMES``, final angle
+    (rad) and the first fixturing contact (0 = B, 1 = B', -1 = none).
+    """
+    K = H.shape[0]
     tol = problem.orientation_tolerance
     th_max = min(problem.theta_d + tol + math.radians(0.5), problem.theta_l * (1 - 1e-6))
     theta = _theta_grid(th_max, resolution_deg)
-    out: list[OffsetOutcome] = [None] * len(deltas)  # type: ignore[list-item]
-    H = design_h[None, :] + np.asarray(deltas, dtype=float)[:, None]
-    ok_rows = []
-    for k, d in enumerate(deltas):
-        if np.any(H[k] <= 0):
-            out[k] = OffsetOutcome(float(d), "tip below table", 0.0)
-        else:
-            ok_rows.append(k)
-    if not ok_rows:
-        return out
-    idx = np.array(ok_rows)
-    push = pushing_slack(problem, H[idx, 1], friction)
-    chunk = max(1, int(2_000_000 // (theta.size * friction.shape[0] * problem.n)))
-    theta_e = problem.theta_C  # worst-case theta_E: mu_s = 0 is always inside the bounds
-    for start in range(0, idx.size, chunk):
-        sl = idx[start:start + chunk]
-        tr = _trajectories(problem, H[sl], offsets, theta, friction)
-        contact = np.minimum(tr["cB"], tr["cBp"]) <= 0
-        i1 = _first(contact)
-        bad15, bad16, badAp = _first(tr["s15"] <= 0), _first(tr["s16"] <= 0), _first(tr["sAp"] <= 0)
-        for j, k in enumerate(sl):
-            d = float(deltas[k])
-            if push[start + j] <= 0:
-                out[k] = OffsetOutcome(d, "tips over while pushing", 0.0)
-                continue
-            n1 = int(i1[j])
-            if n1 == 0:
-                out[k] = OffsetOutcome(d, "jammed early", 0.0,
-                                       "B" if tr["cB"][j, 0] <= 0 else "B_prime")
-                continue
-            if n1 < theta.size:
-                # linear interpolation of the gap that closes first
-                g = np.minimum(tr["cB"][j], tr["cBp"][j])
-                g0, g1 = g[n1 - 1], g[n1]
-                frac = g0 / (g0 - g1) if np.isfinite(g0) and g0 != g1 else 1.0
-                th1 = theta[n1 - 1] + frac * (theta[n1] - theta[n1 - 1])
-                who = "B" if tr["cB"][j, n1] <= tr["cBp"][j, n1] else "B_prime"
-            else:
-                th1, who = math.inf, None
-            # first toppling failure before the first fixturing contact
-            fails = [(int(bad15[j]), "stalls: rolling condition (15) fails"),
-                     (int(bad16[j]), "ejected: A passes over the part (16)"),
-                     (int(badAp[j]), "A' leaves e_n")]
-            kf, why = min(fails)
-            if kf < n1:
-                out[k] = OffsetOutcome(d, why, math.degrees(theta[kf]), who)
-                continue
-            if th1 == math.inf:
-                out[k] = OffsetOutcome(d, "over-rotated", math.degrees(th_max), None)
-                continue
-            if th1 >= min(theta_T(problem, float(H[k, 1])), theta_e):
-                out[k] = OffsetOutcome(d, "falls away from A (theta_T/theta_E)",
-                                       math.degrees(th1), who)
-                continue
-            if th1 < problem.theta_d - tol:
-                out[k] = OffsetOutcome(d, "jammed early", math.degrees(th1), who)
-            elif th1 > problem.theta_d + tol:
-                out[k] = OffsetOutcome(d, "over-rotated", math.degrees(th1), who)
-            elif not closure_ok:
-                out[k] = OffsetOutcome(d, "no form closure", math.degrees(th1), who)
-            else:
-                out[k] = OffsetOutcome(d, ALIGNED, math.degrees(th1), who)
-    return out
+    code = np.full(K, -1)
+    thf = np.zeros(K)
+    who = np.full(K, -1)
+    below = np.any(H <= 0, axis=1)
+    code[below] = _CODE["tip below table"]
+    rest = np.flatnonzero(~below)
+    if rest.size:
+        push_bad = pushing_slack(problem, H[rest, 1], friction) <= 0
+        code[rest[push_bad]] = _CODE["tips over while pushing"]
+        rest = rest[~push_bad]
+    chunk = max(1, int(1_500_000 // (theta.size * friction.shape[0])))
+    for start in range(0, rest.size, chunk):
+        r = rest[start:start + chunk]
+        tr = _trajectories(problem, H[r], O[r], theta, friction)
+        gap = np.minimum(tr["cB"], tr["cBp"])
+        n1 = _first(gap <= 0)
+        rows = np.arange(r.size)
+        k1 = np.minimum(n1, theta.size - 1)
+        who_r = np.where(tr["cB"][rows, k1] <= tr["cBp"][rows, k1], 0, 1)
+        # linear interpolation of the gap that closes first
+        km = np.maximum(k1 - 1, 0)
+        g0, g1 = gap[rows, km], gap[rows, k1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = np.where(np.isfinite(g0) & (g0 != g1), g0 / (g0 - g1), 1.0)
+        th1 = np.where(n1 == 0, 0.0, theta[km] + np.clip(frac, 0, 1) * (theta[k1] - theta[km]))
+        # (16) first: a tip above the part fails (15) too, for want of a contact edge
+        fails = np.stack([_first(tr["s16"] <= 0), _first(tr["s15"] <= 0),
+                          _first(tr["sAp"] <= 0), _first(tr["sF"] <= 0)])
+        kf = fails.min(axis=0)
+        why = np.array([_CODE["ejected: A passes over the part (16)"],
+                        _CODE["stalls: rolling condition (15) fails"], _CODE["A' leaves e_n"],
+                        _CODE["falls away from A (theta_T/theta_E)"]])[fails.argmin(axis=0)]
+        c = np.full(r.size, _CODE[ALIGNED])
+        t_out = th1.copy()
+        c = np.where(~closure_ok[r], _CODE["no form closure"], c)
+        c = np.where(th1 > problem.theta_d + tol, _CODE["over-rotated"], c)
+        c = np.where(th1 < problem.theta_d - tol, _CODE["jammed early"], c)
+        none = n1 >= theta.size
+        c = np.where(none, _CODE["over-rotated"], c)
+        t_out = np.where(none, th_max, t_out)
+        topple = (kf < n1) & (n1 > 0)
+        c = np.where(topple, why, c)
+        t_out = np.where(topple, theta[np.minimum(kf, theta.size - 1)], t_out)
+        c = np.where(n1 == 0, _CODE["jammed early"], c)
+        code[r], thf[r] = c, t_out
+        who[r] = np.where(none | topple, -1, who_r)
+    return code, thf, who
+
+
+def _window_batch(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray, *,
+                  step_mm: float = 0.05, max_mm: float | None = None, tol_mm: float = 0.002,
+                  resolution_deg: float = DEFAULT_RESOLUTION_DEG,
+                  friction: np.ndarray | None = None, per_batch: int = 8
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Offset windows ``(lo, hi)`` (mm) of N designs, in lockstep (see offset_window)."""
+    fr = problem.friction.grid() if friction is None else friction
+    N = H0.shape[0]
+    if max_mm is None:
+        max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
+
+    def aligned(rows: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+        """deltas (len(rows), m) -> aligned (len(rows), m)."""
+        m = deltas.shape[1]
+        rr = np.repeat(rows, m)
+        Hs = H0[rr] + deltas.reshape(-1)[:, None]
+        code, _, _ = _response_batch(problem, Hs, O[rr], closure_ok[rr], resolution_deg, fr)
+        return (code == _CODE[ALIGNED]).reshape(len(rows), m)
+
+    lo, hi = np.zeros(N), np.zeros(N)
+    ok0 = aligned(np.arange(N), np.zeros((N, 1)))[:, 0]
+    for sign, out in ((-1.0, lo), (1.0, hi)):
+        last = np.zeros(N)
+        bad = np.full(N, np.nan)
+        alive = np.flatnonzero(ok0)
+        k = 1
+        while alive.size and k * step_mm <= max_mm + 1e-12:
+            ks = np.arange(k, k + per_batch)
+            ks = ks[ks * step_mm <= max_mm + 1e-12]
+            ds = sign * step_mm * np.broadcast_to(ks, (alive.size, ks.size))
+            al = aligned(alive, ds)
+            failed = ~al.all(axis=1)
+            j = np.argmin(al, axis=1)  # first non-aligned in the block
+            fa = alive[failed]
+            bad[fa] = ds[failed, j[failed]]
+            last[fa] = np.where(j[failed] > 0, ds[failed, np.maximum(j[failed] - 1, 0)], last[fa])
+            last[alive[~failed]] = ds[~failed, -1]
+            alive = alive[~failed]
+            k += ks.size
+        a, b = last.copy(), bad.copy()
+        todo = np.flatnonzero(np.isfinite(b))
+        while todo.size and np.max(np.abs(b[todo] - a[todo])) > tol_mm:
+            m = 0.5 * (a[todo] + b[todo])
+            al = aligned(todo, m[:, None])[:, 0]
+            a[todo] = np.where(al, m, a[todo])
+            b[todo] = np.where(al, b[todo], m)
+        out[:] = np.where(ok0, a, 0.0)
+    return lo, hi
 
 
 def _design_arrays(design: Design) -> tuple[np.ndarray, tuple[float, float]]:
@@ -284,8 +333,10 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     """
     h, off = _design_arrays(design)
     ok, _ = _closure(problem, design)
-    return _responses(problem, h, off, ok, np.array([float(delta)]), resolution_deg,
-                      problem.friction.grid())[0]
+    code, th, who = _response_batch(problem, h[None, :] + float(delta), np.array([off]),
+                                    np.array([ok]), resolution_deg, problem.friction.grid())
+    w = {0: "B", 1: "B_prime"}.get(int(who[0]))
+    return OffsetOutcome(float(delta), OUTCOMES[int(code[0])], math.degrees(float(th[0])), w)
 
 
 def offset_window(problem: Problem, design: Design, *, step_mm: float = 0.05,
@@ -295,48 +346,21 @@ def offset_window(problem: Problem, design: Design, *, step_mm: float = 0.05,
 
     Scans outward from 0 in ``step_mm`` steps, then bisects each boundary to ``tol_mm``
     (so the window is good to 0.01 mm).  ``(0, 0)`` when delta = 0 is not aligned.
+    ``max_mm`` caps the scan (default: the part's width plus height).
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem, example_design
+    >>> lo, hi = offset_window(load_problem("fig11"), example_design("fig12"))
+    >>> round(lo, 2), round(hi, 2)
+    (-0.81, 0.63)
     """
     h, off = _design_arrays(design)
     ok, _ = _closure(problem, design)
-    fr = problem.friction.grid()
-    if max_mm is None:
-        max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
-
-    def aligned(ds: np.ndarray) -> np.ndarray:
-        return np.array([r.aligned for r in _responses(problem, h, off, ok, ds, resolution_deg, fr)])
-
-    if not aligned(np.array([0.0]))[0]:
-        return (0.0, 0.0)
-    ends = []
-    for sign in (-1.0, 1.0):
-        last, first_bad = 0.0, None
-        k = 1
-        batch = 16
-        while first_bad is None and last * sign < max_mm:
-            ds = sign * step_mm * np.arange(k, k + batch)
-            ds = ds[np.abs(ds) <= max_mm + 1e-12]
-            if ds.size == 0:
-                break
-            al = aligned(ds)
-            bad = np.flatnonzero(~al)
-            if bad.size:
-                first_bad = float(ds[bad[0]])
-                last = float(ds[bad[0] - 1]) if bad[0] > 0 else last
-            else:
-                last = float(ds[-1])
-            k += batch
-        if first_bad is None:
-            ends.append(last)
-            continue
-        a, b = last, first_bad
-        while abs(b - a) > tol_mm:
-            m = 0.5 * (a + b)
-            if aligned(np.array([m]))[0]:
-                a = m
-            else:
-                b = m
-        ends.append(a)
-    return (ends[0], ends[1])
+    lo, hi = _window_batch(problem, h[None, :], np.array([off]), np.array([ok]),
+                           step_mm=step_mm, max_mm=max_mm, tol_mm=tol_mm,
+                           resolution_deg=resolution_deg)
+    return float(lo[0]), float(hi[0])
 
 
 def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
@@ -407,7 +431,7 @@ def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT
     conds.append(Condition("theta_d < theta_T", td < tT, math.degrees(tT - td), "deg", None))
     conds.append(Condition("theta_d < theta_E", td < tE, math.degrees(tE - td), "deg", None))
     # toppling along theta
-    tr = _trajectories(problem, h[None, :], off, theta, fr)
+    tr = _trajectories(problem, h[None, :], np.array([off]), theta, fr)
     v, at = _argmin(tr["s15"][0], theta)
     conds.append(Condition("toppling (15)", v > 0, v, "mm", at, "A above the rolling function"))
     v, at = _argmin(tr["s16"][0], theta)

@@ -371,8 +371,11 @@ def test_total_number_of_cases_tested():
 
 # --------------------------------------------------------------------------- invariance
 
-coords = st.floats(-50, 50, allow_nan=False, allow_infinity=False)
-angles = st.floats(0, 2 * math.pi, allow_nan=False, allow_infinity=False)
+# On a 0.01 mm / 0.01 degree grid: exact degeneracies (coincident points, parallel
+# normals) stay likely, while hypothesis's favourite 1e-300 values, which no gripper has,
+# are excluded.
+coords = st.integers(-5000, 5000).map(lambda k: k / 100.0)
+angles = st.integers(0, 35999).map(lambda k: k * math.pi / 18000.0)
 
 
 @settings(max_examples=150, deadline=None, database=None,
