@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .accessibility import clearance_B, clearance_B_prime, clearance_rates
-from .closure import closure_margin, form_closure_minors, wrench_matrix
+from .accessibility import chord_end_rate, clearance_B, clearance_B_prime
+from .closure import closure_margin, form_closure_minors, signed_minors, wrench_matrix
 from .design import ROLES, Design
 from .errors import GripAlignError
 from .geometry import chord, com_position, rotated_vertices, theta_T, vertex_functions
@@ -363,6 +363,101 @@ def offset_window(problem: Problem, design: Design, *, step_mm: float = 0.05,
     return float(lo[0]), float(hi[0])
 
 
+# ---------------------------------------------------------------- batch conditions
+_PAIR_CONDITIONS = ("pushing phase", "theta_d < theta_T", "theta_d < theta_E", "toppling (15)",
+                    "toppling (16)", "A' on e_n")
+
+
+def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
+                     friction: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
+    """Conditions of the toppling pair (A, A') for N pairs: name -> (slack, theta_deg).
+
+    Slacks in the units of the certificate (mm, or deg for the critical angles).
+    """
+    N = dA.size
+    td = problem.theta_d
+    out: dict[str, tuple[np.ndarray, np.ndarray | None]] = {}
+    out["pushing phase"] = (np.asarray(pushing_slack(problem, dAp, friction)), np.zeros(N))
+    uniq, inv = np.unique(dAp, return_inverse=True)
+    tT = np.array([theta_T(problem, float(u)) for u in uniq])[inv]
+    tE = np.array([theta_E(problem, float(u), friction) for u in uniq])[inv]
+    out["theta_d < theta_T"] = (np.degrees(tT - td), None)
+    out["theta_d < theta_E"] = (np.degrees(tE - td), None)
+    T = theta.size
+    chunk = max(1, int(1_500_000 // (T * friction.shape[0])))
+    acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp")}
+    for a in range(0, N, chunk):
+        b = min(N, a + chunk)
+        th = np.tile(theta, b - a)
+        hA, hAp = np.repeat(dA[a:b], T), np.repeat(dAp[a:b], T)
+        tr = toppling_slacks(problem, th, hA, hAp, friction)
+        tr["sAp"] = vertex_functions(problem, th)[:, -1] - hAp
+        for key in acc:
+            v = tr[key].reshape(b - a, T)
+            j = np.argmin(v, axis=1)
+            acc[key][0][a:b] = v[np.arange(b - a), j]
+            acc[key][1][a:b] = np.degrees(theta[j])
+    out["toppling (15)"] = acc["s15"]
+    out["toppling (16)"] = acc["s16"]
+    out["A' on e_n"] = acc["sAp"]
+    out["_theta_T"] = (tT, None)
+    out["_theta_E"] = (tE, None)
+    return out
+
+
+def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
+                       offset: np.ndarray, side: str, theta: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact accessibility of N fixturing tips: (slack mm/deg, theta_deg, paper test ok).
+
+    ``side`` "right" for B (driven by A), "left" for B' (driven by A').  The slack is the
+    smallest gap / remaining rotation before theta_d, and the closing rate at theta_d.
+    """
+    N, T = d_drive.size, theta.size
+    td = problem.theta_d
+    th = np.tile(theta, N)
+    hd, hf, off = np.repeat(d_drive, T), np.repeat(d_fix, T), np.repeat(offset, T)
+    if side == "right":
+        gap = clearance_B(problem, th, hd, hf, off)
+        rate = chord_end_rate(problem, th, hd, "right") - chord_end_rate(problem, th, hf, "right")
+    else:
+        gap = clearance_B_prime(problem, th, hd, hf, off)
+        rate = chord_end_rate(problem, th, hf, "left") - chord_end_rate(problem, th, hd, "left")
+    gap, rate = gap.reshape(N, T), rate.reshape(N, T)
+    with np.errstate(invalid="ignore"):
+        allv = np.concatenate([gap[:, :-1] / (td - theta[:-1]), -rate[:, -1:]], axis=1)
+    allv = np.where(np.isnan(allv), -np.inf, allv)
+    j = np.argmin(allv, axis=1)
+    slack = math.radians(1.0) * allv[np.arange(N), j]
+    return slack, np.degrees(theta[j]), np.all(rate < 0, axis=1)
+
+
+def _closure_arrays(problem: Problem, P: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Form closure of N contact sets at theta_d by the signed minors.
+
+    ``P`` (N, 4, 2) contact points, ``E`` (N, 4) 0-based edges, roles in ``ROLES`` order.
+    Returns (ok, margin) with margin = min(lam) / sum(lam), the Trinkle LP's value when
+    rank W = 3 (tests/test_closure.py), 0 where there is no form closure.
+    """
+    V = rotated_vertices(problem, problem.theta_d)[0]
+    ev = np.roll(V, -1, axis=0) - V
+    nrm = np.stack([-ev[:, 1], ev[:, 0]], axis=1) / problem.lengths[:, None]  # inward normals
+    n = nrm[E]                                                                 # (N, 4, 2)
+    c, s_ = math.cos(problem.theta_d), math.sin(problem.theta_d)
+    com = np.array([c * problem.com[0] - s_ * problem.com[1], s_ * problem.com[0] + c * problem.com[1]])
+    r = P - com
+    tau = (r[..., 0] * n[..., 1] - r[..., 1] * n[..., 0]) / problem.char_length
+    W = np.stack([n[..., 0], n[..., 1], tau], axis=-2)                         # (N, 3, 4)
+    lam = signed_minors(W)
+    norms = np.linalg.norm(W, axis=-1)
+    scale = np.prod(norms, axis=-1)
+    tot = lam.sum(axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = lam / tot[:, None]
+        ok = (np.max(np.abs(lam), axis=-1) > 1e-9 * scale) & (tot != 0) & np.all(rel > 1e-9, axis=-1)
+    return ok, np.where(ok, rel.min(axis=-1), 0.0)
+
+
 def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
             window: bool = True, friction: np.ndarray | None = None) -> Certificate:
     """Judge a design exactly (DESIGN.md): every condition, every friction value.
@@ -413,44 +508,29 @@ def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT
     conds.append(Condition("contact edges", not wrong, 0.0 if not wrong else -1.0, "-", None,
                            "A, B on visible edges; A' on e_n; B' on an invisible edge"
                            + (f"; wrong: {', '.join(wrong)}" if wrong else "")))
-    # vertex clearance epsilon
     eps = problem.clearance
     sl = {r: min(c.w - eps, problem.lengths[c.edge - 1] - eps - c.w) for r, c in design.tips.items()}
     r_min = min(sl, key=sl.get)
     conds.append(Condition("clearance epsilon", sl[r_min] >= -1e-9, sl[r_min], "mm",
                            math.degrees(td), f"tightest: {r_min}"))
-    hmin = float(h.min())
-    conds.append(Condition("tips above table", hmin > 0, hmin, "mm", None))
-    # pushing phase
-    ps = float(pushing_slack(problem, dAp, fr))
-    conds.append(Condition("pushing phase", ps > 0, ps, "mm", 0.0,
-                           "A' slides the part without tipping it over v2"))
-    # critical angles
-    tT = theta_T(problem, dAp)
-    tE = theta_E(problem, dAp, fr)
-    conds.append(Condition("theta_d < theta_T", td < tT, math.degrees(tT - td), "deg", None))
-    conds.append(Condition("theta_d < theta_E", td < tE, math.degrees(tE - td), "deg", None))
-    # toppling along theta
-    tr = _trajectories(problem, h[None, :], np.array([off]), theta, fr)
-    v, at = _argmin(tr["s15"][0], theta)
-    conds.append(Condition("toppling (15)", v > 0, v, "mm", at, "A above the rolling function"))
-    v, at = _argmin(tr["s16"][0], theta)
-    conds.append(Condition("toppling (16)", v > 0, v, "mm", at, "A below the top of the part"))
-    v, at = _argmin(tr["sAp"][0], theta)
-    conds.append(Condition("A' on e_n", v > 0, v, "mm", at, "A' below v_n"))
-    # accessibility: exact gaps before theta_d, and the approach at theta_d
-    rB, rBp = clearance_rates(problem, theta, dA, dAp, dB, dBp)
-    for name, gap, rate in (("accessibility B", tr["cB"][0], rB),
-                            ("accessibility B'", tr["cBp"][0], rBp)):
-        before = gap[:-1] / (td - theta[:-1])              # mm per rad until contact
-        end_rate = -float(rate[-1])
-        allv = np.append(before, end_rate)
-        k = int(np.argmin(allv))
-        conds.append(Condition(name, bool(np.all(allv > 0)), math.radians(1.0) * float(allv[k]),
-                               "mm/deg", math.degrees(theta[k]),
+    conds.append(Condition("tips above table", h.min() > 0, h.min(), "mm", None))
+    pc = _pair_conditions(problem, np.array([dA]), np.array([dAp]), theta, fr)
+    details = {"pushing phase": "A' slides the part without tipping it over v2",
+               "toppling (15)": "A above the rolling function",
+               "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n"}
+    for name in _PAIR_CONDITIONS:
+        v, at = pc[name]
+        unit = "deg" if name.startswith("theta") else "mm"
+        conds.append(Condition(name, v[0] > 0, v[0], unit, None if at is None else at[0],
+                               details.get(name, "")))
+    paper_access = {}
+    for name, role, args in (("accessibility B", "B", (dA, dB, off[0], "right")),
+                             ("accessibility B'", "B_prime", (dAp, dBp, off[1], "left"))):
+        v, at, paper = _access_conditions(problem, np.array([args[0]]), np.array([args[1]]),
+                                          np.array([args[2]]), args[3], theta)
+        conds.append(Condition(name, v[0] > 0, v[0], "mm/deg", at[0],
                                "gap / remaining rotation stays positive until theta_d"))
-    paper_access = {"B": bool(np.all(rB < 0)), "B_prime": bool(np.all(rBp < 0))}
-    # form closure at theta_d
+        paper_access[role] = bool(paper[0])
     ok_fc, cm = _closure(problem, design)
     conds.append(Condition("form closure", ok_fc, cm, "-", math.degrees(td),
                            "signed minors of the wrench matrix share one sign"))
@@ -458,7 +538,8 @@ def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT
     valid = all(c.ok for c in conds)
     margin = min(c.slack for c in conds if c.unit == "mm")
     crit = {"theta_C": math.degrees(problem.theta_C), "theta_l": math.degrees(problem.theta_l),
-            "theta_T": math.degrees(tT), "theta_E": math.degrees(tE)}
+            "theta_T": math.degrees(pc["_theta_T"][0][0]),
+            "theta_E": math.degrees(pc["_theta_E"][0][0])}
     win = None
     if window:
         win = offset_window(problem, design, resolution_deg=resolution_deg) if valid else (0.0, 0.0)

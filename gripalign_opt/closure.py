@@ -236,7 +236,7 @@ def _row_space_basis(W: np.ndarray, cut: float) -> np.ndarray:
     return Vt * keep[:, None]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # eq=False: == on an ndarray field is ambiguous
 class ClosureResult:
     """Outcome of one form-closure LP solve (:meth:`ClosureLP.solve`).
 
@@ -250,9 +250,11 @@ class ClosureResult:
     margin : float
         The raw LP value ``d*`` (dimensionless; may be negative or, for rank-deficient
         ``W``, positive without form closure).  ``nan`` when no value is available
-        (infeasible LP or solver failure).
+        (infeasible LP or solver failure); for ``"optimal_inaccurate"`` the value is
+        reported but ``success`` is False.
     lam : ndarray, shape (4,), or None
-        Optimal contact force magnitudes, normalised to ``sum(lam) = 1``.
+        Optimal contact force magnitudes, normalised to ``sum(lam) = 1`` (unique when
+        ``rank W = 3``, one of many optima otherwise).
     form_closure : bool
         ``rank W == 3`` (some signed minor nonzero) and ``success`` and ``d* > tol``.
     solve_time : float, s

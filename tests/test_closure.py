@@ -52,7 +52,7 @@ def _square(offsets) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _minors_margin(W: np.ndarray) -> float:
-    """min(lam) / sum(lam) for the signed minors scaled to sum 1 (sign fixed first)."""
+    """Closed-form LP value min(lam / sum(lam)) for lam = signed minors (any overall sign)."""
     lam = signed_minors(W)
     return float((lam / lam.sum()).min())
 
@@ -463,6 +463,22 @@ def test_closure_result_is_frozen(lp):
         res.margin = 1.0  # type: ignore[misc]
     assert isinstance(res.status, str) and isinstance(res.margin, float)
     assert isinstance(res.success, bool) and isinstance(res.form_closure, bool)
+
+
+def test_solver_error_is_reported_not_raised(monkeypatch):
+    import cvxpy as cp
+
+    lp = ClosureLP()
+
+    def fail(*args, **kwargs):
+        raise cp.error.SolverError("simulated failure")
+
+    monkeypatch.setattr(lp.problem, "solve", fail)
+    res = lp.solve(wrench_matrix(*_square([0.5, 0.5, -0.5, -0.5]), [0, 0], 1.0))
+    assert res.status == "solver_error"
+    assert not res.success and not res.form_closure
+    assert math.isnan(res.margin) and res.lam is None
+    assert closure_margin(np.eye(3, 4), lp=lp) == 0.0
 
 
 def test_closure_margin_reuses_default_lp():
