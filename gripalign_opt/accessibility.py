@@ -30,8 +30,8 @@ def clearance_B(problem: Problem, theta: float | np.ndarray, d_A: float | np.nda
     --------
     >>> from gripalign_opt import load_problem
     >>> p = load_problem("fig11")
-    >>> float(clearance_B(p, 0.0, 50.0, 10.0, 0.0)[0]) < 0  # e2 bulges right below A
-    True
+    >>> round(float(clearance_B(p, 0.0, 50.0, 10.0, 0.0)[0]), 4)  # both on e2: 40 * 12.9/57.2
+    9.021
     """
     th = _theta(theta)
     ra = chord(problem, th, d_A).x_right

@@ -16,12 +16,18 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from .closure import wrench_matrix
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices
 from .problem import Problem, _point, load_problem
 
 if TYPE_CHECKING:
     from .certificate import Certificate
+
+def rotated_vertices_point(q: np.ndarray, theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([c * q[0] - s * q[1], s * q[0] + c * q[1]])
+
 
 __all__ = ["ROLES", "Contact", "Design", "load_design", "example_design", "example_designs"]
 
@@ -66,6 +72,23 @@ class Design:
         """``x_AB = x_B - x_A`` and ``x_A_prime_B_prime = x_B' - x_A'`` (mm, final pose)."""
         t = self.tips
         return {"x_AB": t["B"].x - t["A"].x, "x_A_prime_B_prime": t["B_prime"].x - t["A_prime"].x}
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(d_A, d_A', d_B, d_B')`` and ``(x_AB, x_A'B')`` as arrays (mm)."""
+        h, o = self.heights, self.offsets
+        return (np.array([h["d_A"], h["d_A_prime"], h["d_B"], h["d_B_prime"]]),
+                np.array([o["x_AB"], o["x_A_prime_B_prime"]]))
+
+    def wrench(self) -> np.ndarray:
+        """The 3 x 4 wrench matrix of the four contacts at theta_d (formulations/form_closure.md)."""
+        p = self.problem
+        V = rotated_vertices(p, p.theta_d)[0]
+        ev = np.roll(V, -1, axis=0) - V
+        pts = np.array([[self.tips[r].x, self.tips[r].z] for r in ROLES])
+        e = ev[[self.tips[r].edge - 1 for r in ROLES]]
+        nrm = np.column_stack([-e[:, 1], e[:, 0]])  # inward: the CCW edge turned +90 deg
+        com = rotated_vertices_point(p.com, p.theta_d)
+        return wrench_matrix(pts, nrm, com, p.char_length)
 
     def with_certificate(self, certificate: "Certificate") -> "Design":
         return replace(self, certificate=certificate)

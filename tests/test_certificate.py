@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gripalign_opt import (Design, certify, example_design, load_problem, offset_response,
-                           offset_window)
+from gripalign_opt import Design, certify, example_design, offset_response, offset_window
 from gripalign_opt._random import random_design, random_problem
 from gripalign_opt.problem import Problem
 
