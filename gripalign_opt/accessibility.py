@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import _theta, chord, rotated_vertices
+from .geometry import _chord_from, _theta, chord, rotated_vertices
 from .problem import Problem
 
-__all__ = ["clearance_B", "clearance_B_prime", "chord_end_rate", "clearance_rates", "h_theta"]
+__all__ = ["clearance_B", "clearance_B_prime", "chord_end_rate", "clearance_rates", "h_theta",
+           "gap_grid"]
 
 
 def clearance_B(problem: Problem, theta: float | np.ndarray, d_A: float | np.ndarray,
@@ -93,3 +94,41 @@ def h_theta(problem: Problem, theta: float | np.ndarray, d_drive: float, edge: i
     xi = th + problem.psi[edge]
     s2 = np.sin(xi) ** 2
     return Z + s2 * (-Z - X * np.cos(xi) / np.sin(xi) - R)
+
+
+def gap_grid(problem: Problem, theta: np.ndarray, d_drive: np.ndarray, d_fix: np.ndarray,
+             offset: np.ndarray, side: str, *, rates: bool = False):
+    """Gaps (and optionally their theta-rates) of N fixturing tips on one theta grid.
+
+    ``side="right"``: B driven by A (``d_drive = d_A``, ``offset = x_AB``), the values of
+    :func:`clearance_B` / :func:`clearance_rates`; ``"left"``: B' driven by A'.  Shapes
+    (N, T).
+    """
+    V = rotated_vertices(problem, theta)[None]
+    N, T = d_drive.size, theta.size
+    hd = np.broadcast_to(d_drive[:, None], (N, T))
+    hf = np.broadcast_to(d_fix[:, None], (N, T))
+    cd, cf = _chord_from(problem, V, hd), _chord_from(problem, V, hf)
+    if side == "right":
+        xd, xf = cd.x_right, cf.x_right
+        gap = np.where(np.isnan(xf), np.inf, xd + offset[:, None] - xf)
+    else:
+        xd, xf = cd.x_left, cf.x_left
+        gap = np.where(np.isnan(xf), np.inf, xf - xd - offset[:, None])
+    if not rates:
+        return gap
+    ed = cd.edge_right if side == "right" else cd.edge_left
+    ef = cf.edge_right if side == "right" else cf.edge_left
+    rd, rf = _rate(problem, V[0], theta, hd, ed), _rate(problem, V[0], theta, hf, ef)
+    return gap, (rd - rf) if side == "right" else (rf - rd)
+
+
+def _rate(problem: Problem, V: np.ndarray, theta: np.ndarray, h: np.ndarray, e: np.ndarray
+          ) -> np.ndarray:
+    ee = np.maximum(e, 0)
+    X = np.take_along_axis(np.broadcast_to(V[..., 0], (h.shape[0],) + V.shape[:2]), ee[..., None], -1)[..., 0]
+    Z = np.take_along_axis(np.broadcast_to(V[..., 1], (h.shape[0],) + V.shape[:2]), ee[..., None], -1)[..., 0]
+    xi = theta[None, :] + problem.psi[ee]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = -Z - X * np.cos(xi) / np.sin(xi) - (h - Z) / np.sin(xi) ** 2
+    return np.where(e >= 0, rate, np.nan)

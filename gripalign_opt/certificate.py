@@ -13,15 +13,15 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .accessibility import chord_end_rate, clearance_B, clearance_B_prime
-from .closure import closure_margin, form_closure_minors, signed_minors
-from .design import Design
+from .accessibility import gap_grid
+from .closure import form_closure_minors, signed_minors
+from .design import ROLES, Design
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices, theta_T, vertex_functions
 from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, offset_window,
                      theta_grid, window_batch)
 from .problem import Problem
-from .toppling import pushing_slack, theta_E, toppling_slacks
+from .toppling import pushing_slack, theta_E, toppling_slacks_grid
 
 __all__ = ["Condition", "OffsetOutcome", "Certificate", "certify", "certify_many", "offset_response",
            "offset_window", "DEFAULT_RESOLUTION_DEG"]
@@ -113,10 +113,18 @@ def _num(v: float | None) -> float | None | str:
 
 
 def _closure(problem: Problem, design: Design) -> tuple[bool, float]:
-    """(form closure by the signed minors, Trinkle LP margin or 0)."""
+    """(form closure by the signed minors, closure margin or 0).
+
+    The margin is the value of Trinkle's LP, computed in closed form: with rank W = 3 the
+    LP's only feasible point is the signed-minor vector scaled to sum 1
+    (formulations/form_closure.md; tests/test_closure.py checks the LP gives the same).
+    """
     W = design.wrench()
     ok = bool(form_closure_minors(W))
-    return ok, float(closure_margin(W)) if ok else 0.0
+    if not ok:
+        return False, 0.0
+    lam = signed_minors(W)
+    return True, float(np.min(lam / lam.sum()))
 
 
 # ---------------------------------------------------------------- batch conditions
@@ -140,16 +148,15 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     out["theta_d < theta_T"] = (np.degrees(tT - td), None)
     out["theta_d < theta_E"] = (np.degrees(tE - td), None)
     T = theta.size
-    chunk = max(1, int(1_500_000 // (T * friction.shape[0])))
+    chunk = max(1, int(400_000 // T))
     acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp")}
+    Vn = vertex_functions(problem, theta)[:, -1]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
-        th = np.tile(theta, b - a)
-        hA, hAp = np.repeat(dA[a:b], T), np.repeat(dAp[a:b], T)
-        tr = toppling_slacks(problem, th, hA, hAp, friction)
-        tr["sAp"] = vertex_functions(problem, th)[:, -1] - hAp
+        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
+        tr["sAp"] = Vn[None, :] - dAp[a:b, None]
         for key in acc:
-            v = tr[key].reshape(b - a, T)
+            v = tr[key]
             j = np.argmin(v, axis=1)
             acc[key][0][a:b] = v[np.arange(b - a), j]
             acc[key][1][a:b] = np.degrees(theta[j])
@@ -169,17 +176,9 @@ def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
     ``side`` "right" for B (driven by A), "left" for B' (driven by A').  The slack is the
     smallest gap / remaining rotation before theta_d, and the closing rate at theta_d.
     """
-    N, T = d_drive.size, theta.size
+    N = d_drive.size
     td = problem.theta_d
-    th = np.tile(theta, N)
-    hd, hf, off = np.repeat(d_drive, T), np.repeat(d_fix, T), np.repeat(offset, T)
-    if side == "right":
-        gap = clearance_B(problem, th, hd, hf, off)
-        rate = chord_end_rate(problem, th, hd, "right") - chord_end_rate(problem, th, hf, "right")
-    else:
-        gap = clearance_B_prime(problem, th, hd, hf, off)
-        rate = chord_end_rate(problem, th, hf, "left") - chord_end_rate(problem, th, hd, "left")
-    gap, rate = gap.reshape(N, T), rate.reshape(N, T)
+    gap, rate = gap_grid(problem, theta, d_drive, d_fix, offset, side, rates=True)
     with np.errstate(invalid="ignore"):
         allv = np.concatenate([gap[:, :-1] / (td - theta[:-1]), -rate[:, -1:]], axis=1)
     allv = np.where(np.isnan(allv), -np.inf, allv)
@@ -287,6 +286,9 @@ def certify_many(problem: Problem, designs: Sequence[Design], *,
     details = {"pushing phase": "A' slides the part without tipping it over v2",
                "toppling (15)": "A above the rolling function",
                "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n"}
+    P = np.array([[[d.tips[r].x, d.tips[r].z] for r in ROLES] for d in designs])
+    E = np.array([[d.tips[r].edge - 1 for r in ROLES] for d in designs])
+    fc_ok, fc_margin = _closure_arrays(problem, P, E)
     eps = problem.clearance
     certs: list[Certificate] = []
     partial = []
@@ -318,7 +320,7 @@ def certify_many(problem: Problem, designs: Sequence[Design], *,
             conds.append(Condition(name, v[jj] > 0, v[jj], "mm/deg", at[jj],
                                    "gap / remaining rotation stays positive until theta_d"))
             paper_access[role] = bool(paper[jj])
-        ok_fc, cm = _closure(problem, d)
+        ok_fc, cm = bool(fc_ok[i]), float(fc_margin[i])
         conds.append(Condition("form closure", ok_fc, cm, "-", math.degrees(td),
                                "signed minors of the wrench matrix share one sign"))
         valid = all(c.ok for c in conds)
@@ -336,7 +338,8 @@ def certify_many(problem: Problem, designs: Sequence[Design], *,
             wins[i] = (0.0, 0.0)
         if idx.size:
             lo, hi = window_batch(problem, [designs[i] for i in idx],
-                                  resolution_deg=resolution_deg, friction=fr)
+                                  resolution_deg=resolution_deg, friction=fr,
+                                  closure_ok=np.ones(idx.size, dtype=bool))
             for k, i in enumerate(idx):
                 wins[i] = (float(lo[k]), float(hi[k]))
     for i, (valid, conds, margin, cm, crit, paper_access, _) in enumerate(partial):

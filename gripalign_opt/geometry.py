@@ -24,6 +24,7 @@ __all__ = [
     "visible_edges",
     "Chord",
     "chord",
+    "chord_grid",
     "theta_T",
     "critical_angles",
 ]
@@ -105,6 +106,38 @@ class Chord(NamedTuple):
     w_left: np.ndarray
 
 
+def chord_grid(problem: Problem, theta: np.ndarray, h: np.ndarray) -> Chord:
+    """:func:`chord` for heights ``h`` of shape (N, T) on one theta grid (T,).
+
+    The same numbers as ``chord(problem, np.tile(theta, N), h.ravel())`` (reshaped to
+    (N, T)), with the vertices rotated once per angle.
+    """
+    P = rotated_vertices(problem, theta)[None]          # (1, T, n, 2)
+    return _chord_from(problem, P, np.asarray(h, dtype=float))
+
+
+def _chord_from(problem: Problem, P: np.ndarray, h: np.ndarray) -> Chord:
+    a, b = P, np.roll(P, -1, axis=-2)
+    za, zb = a[..., 1], b[..., 1]
+    hh = h[..., None]
+    dz = zb - za
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (hh - za) / dz
+    x = a[..., 0] + s * (b[..., 0] - a[..., 0])
+    up = (dz > 0) & (za < hh) & (hh <= zb)   # visible edge, lower vertex excluded
+    down = (dz < 0) & (zb <= hh) & (hh < za)  # invisible edge
+    out = []
+    for mask in (up, down):
+        any_ = mask.any(axis=-1)
+        e = np.where(any_, np.argmax(mask, axis=-1), -1)
+        ee = np.maximum(e, 0)[..., None]
+        xe = np.where(any_, np.take_along_axis(x, ee, -1)[..., 0], np.nan)
+        we = np.where(any_, np.take_along_axis(s, ee, -1)[..., 0] * problem.lengths[ee[..., 0]],
+                      np.nan)
+        out += [xe, e, we]
+    return Chord(*out)
+
+
 def chord(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray) -> Chord:
     """Ends of the chord of the rotated part at height ``h``.
 
@@ -122,25 +155,7 @@ def chord(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray) ->
     th = _theta(theta)
     h = np.broadcast_to(np.asarray(h, dtype=float), np.broadcast_shapes(th.shape, np.shape(h)))
     th = np.broadcast_to(th, h.shape)
-    P = rotated_vertices(problem, th)
-    a, b = P, np.roll(P, -1, axis=1)
-    za, zb = a[..., 1], b[..., 1]
-    hh = h[:, None]
-    dz = zb - za
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (hh - za) / dz
-    x = a[..., 0] + s * (b[..., 0] - a[..., 0])
-    up = (dz > 0) & (za < hh) & (hh <= zb)   # visible edge, lower vertex excluded
-    down = (dz < 0) & (zb <= hh) & (hh < za)  # invisible edge
-    out = []
-    for mask in (up, down):
-        any_ = mask.any(axis=1)
-        e = np.where(any_, np.argmax(mask, axis=1), -1)
-        rows = np.arange(len(h))
-        xe = np.where(any_, x[rows, np.maximum(e, 0)], np.nan)
-        we = np.where(any_, s[rows, np.maximum(e, 0)] * problem.lengths[np.maximum(e, 0)], np.nan)
-        out += [xe, e, we]
-    return Chord(*out)
+    return _chord_from(problem, rotated_vertices(problem, th), h)
 
 
 def theta_T(problem: Problem, d_A_prime: float) -> float:

@@ -18,12 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .accessibility import clearance_B, clearance_B_prime
+from .accessibility import gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import com_position, vertex_functions
+from .geometry import chord_grid, com_position, vertex_functions
 from .problem import Problem
-from .toppling import pushing_slack, toppling_slacks
+from .toppling import pushing_slack, toppling_slacks_grid
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
            "DEFAULT_RESOLUTION_DEG"]
@@ -78,25 +78,25 @@ def _response_theta(problem: Problem, resolution_deg: float) -> np.ndarray:
 
 
 def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
-            friction: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            friction: np.ndarray, table: bool | None = None
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Toppling phase of N (A, A') pairs: (pushing fails, first failure index, its code)."""
     N, T = dA.size, theta.size
     push_bad = np.asarray(pushing_slack(problem, dAp, friction)) <= 0
     kf = np.full(N, T)
     why = np.full(N, _CODE[ALIGNED])
-    chunk = max(1, int(1_500_000 // (T * friction.shape[0])))
+    chunk = max(1, int(400_000 // T))
+    Vn = vertex_functions(problem, theta)[:, -1]
+    t = com_position(problem, theta)[:, 0]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
-        th = np.tile(theta, b - a)
-        hA, hAp = np.repeat(dA[a:b], T), np.repeat(dAp[a:b], T)
-        tr = toppling_slacks(problem, th, hA, hAp, friction)
-        sAp = vertex_functions(problem, th)[:, -1] - hAp          # A' stays on e_n
+        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction, table=table)
+        sAp = Vn[None, :] - dAp[a:b, None]                         # A' stays on e_n
         # theta_T (COM above A') and the worst-case theta_E = theta_C (COM above P;
         # mu_s = 0 is in every friction box): past either the part falls away from A
-        sF = com_position(problem, th)[:, 0] - np.maximum(0.0, hAp / np.tan(problem.omega + th))
+        sF = t[None, :] - np.maximum(0.0, dAp[a:b, None] / np.tan(problem.omega + theta)[None, :])
         # (16) first: a tip above the part also fails (15), for want of a contact edge
-        fails = np.stack([_first(v.reshape(b - a, T) <= 0)
-                          for v in (tr["s16"], tr["s15"], sAp, sF)])
+        fails = np.stack([_first(v <= 0) for v in (tr["s16"], tr["s15"], sAp, sF)])
         kf[a:b] = fails.min(axis=0)
         why[a:b] = _TOPPLE_CODES[fails.argmin(axis=0)]
     return push_bad, kf, why
@@ -108,11 +108,11 @@ def _contact(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray, offset: n
 
     The angle is interpolated linearly between grid points; ``inf`` when no contact.
     """
-    N, T = d_drive.size, theta.size
-    th = np.tile(theta, N)
-    hd, hf, off = np.repeat(d_drive, T), np.repeat(d_fix, T), np.repeat(offset, T)
-    f = clearance_B if side == "right" else clearance_B_prime
-    gap = f(problem, th, hd, hf, off).reshape(N, T)
+    return _first_contact(gap_grid(problem, theta, d_drive, d_fix, offset, side), theta)
+
+
+def _first_contact(gap: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    N, T = gap.shape
     n1 = _first(gap <= 0)
     rows = np.arange(N)
     k1 = np.minimum(n1, T - 1)
@@ -154,6 +154,45 @@ def _classify(problem: Problem, theta: np.ndarray, below: np.ndarray, push_bad: 
     return code, final, who
 
 
+class _Cache:
+    """Results keyed by (unique id, lattice index), for vectorised look-up.
+
+    Keys are kept sorted with a pointer into an append-only value store, so adding
+    results never moves the stored values.
+    """
+
+    def __init__(self, n_fields: int):
+        self.keys = np.empty(0, dtype=np.int64)
+        self.ptr = np.empty(0, dtype=np.int64)
+        self.store = np.empty((1024, n_fields))
+        self.n = 0
+
+    def _lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pos = np.searchsorted(self.keys, key)
+        if not self.keys.size:
+            return pos, np.zeros(key.shape, dtype=bool)
+        return pos, (pos < self.keys.size) & (self.keys[np.minimum(pos, self.keys.size - 1)] == key)
+
+    def get(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
+        key = ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
+        pos, hit = self._lookup(key)
+        if not hit.all():
+            new, first = np.unique(key[~hit], return_index=True)
+            sel = np.flatnonzero(~hit)[first]
+            vals = np.column_stack(compute(ids[sel], js[sel] * LATTICE_MM)).astype(float)
+            m = vals.shape[0]
+            while self.n + m > self.store.shape[0]:
+                self.store = np.concatenate([self.store, np.empty_like(self.store)])
+            self.store[self.n:self.n + m] = vals
+            keys = np.concatenate([self.keys, new])
+            ptr = np.concatenate([self.ptr, self.n + np.arange(m)])
+            order = np.argsort(keys, kind="stable")
+            self.keys, self.ptr = keys[order], ptr[order]
+            self.n += m
+            pos, hit = self._lookup(key)
+        return self.store[self.ptr[pos]]
+
+
 class _WindowEngine:
     """Offset responses of N designs on the offset lattice, with shared, cached parts."""
 
@@ -163,37 +202,48 @@ class _WindowEngine:
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
         self.theta = _response_theta(problem, resolution_deg)
         self.up, self.pair = np.unique(H0[:, :2], axis=0, return_inverse=True)
-        ub = np.column_stack([H0[:, 0], H0[:, 2], O[:, 0]])
-        self.ub, self.bid = np.unique(ub, axis=0, return_inverse=True)
-        ubp = np.column_stack([H0[:, 1], H0[:, 3], O[:, 1]])
-        self.ubp, self.bpid = np.unique(ubp, axis=0, return_inverse=True)
-        self.pair, self.bid, self.bpid = (a.reshape(-1) for a in (self.pair, self.bid, self.bpid))
-        self._pc: dict[tuple[int, int], tuple[bool, int, int]] = {}
-        self._bc: dict[tuple[int, int], tuple[int, float]] = {}
-        self._bpc: dict[tuple[int, int], tuple[int, float]] = {}
+        self.pair = self.pair.reshape(-1)
+        # chord ends at each tip height: A and B share the right side, A' and B' the left
+        self.hr, r = np.unique(H0[:, [0, 2]], return_inverse=True)
+        self.hl, l_ = np.unique(H0[:, [1, 3]], return_inverse=True)
+        self.ir, self.il = r.reshape(-1, 2), l_.reshape(-1, 2)
+        # fixturing combinations: (drive height id, fixturing height id, offset)
+        self.cb, bid = np.unique(np.column_stack([self.ir, O[:, 0]]), axis=0, return_inverse=True)
+        self.cbp, bpid = np.unique(np.column_stack([self.il, O[:, 1]]), axis=0,
+                                   return_inverse=True)
+        self.bid, self.bpid = bid.reshape(-1), bpid.reshape(-1)
+        self._pc, self._bc, self._bpc = _Cache(3), _Cache(2), _Cache(2)
+        self._xr, self._xl = _Cache(self.theta.size), _Cache(self.theta.size)
 
-    def _fill(self, cache: dict, ids: np.ndarray, js: np.ndarray, compute) -> None:
-        keys = set(zip(ids.tolist(), js.tolist())) - cache.keys()
-        if not keys:
-            return
-        k = np.array(sorted(keys))
-        vals = compute(k[:, 0], k[:, 1] * LATTICE_MM)
-        for row, key in enumerate(map(tuple, k)):
-            cache[key] = tuple(v[row] for v in vals)
+    def _x(self, side: str, ids: np.ndarray, js: np.ndarray) -> np.ndarray:
+        th, T = self.theta, self.theta.size
+        hs, cache = (self.hr, self._xr) if side == "right" else (self.hl, self._xl)
+
+        def compute(i: np.ndarray, d: np.ndarray):
+            h = np.broadcast_to((hs[i] + d)[:, None], (i.size, T))
+            ch = chord_grid(self.problem, th, h)
+            return list((ch.x_right if side == "right" else ch.x_left).T)
+        return cache.get(ids, js, compute)
+
+    def _contacts(self, side: str, i: np.ndarray, d: np.ndarray):
+        c = self.cb[i] if side == "right" else self.cbp[i]
+        js = np.rint(d / LATTICE_MM).astype(int)
+        xd = self._x(side, c[:, 0].astype(int), js)
+        xf = self._x(side, c[:, 1].astype(int), js)
+        with np.errstate(invalid="ignore"):
+            if side == "right":
+                gap = np.where(np.isnan(xf), np.inf, xd + c[:, 2:3] - xf)
+            else:
+                gap = np.where(np.isnan(xf), np.inf, xf - xd - c[:, 2:3])
+        return _first_contact(gap, self.theta)
 
     def evaluate(self, rows: np.ndarray, js: np.ndarray):
         """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
         p, th, fr = self.problem, self.theta, self.fr
-        pid, bid, bpid = self.pair[rows], self.bid[rows], self.bpid[rows]
-        self._fill(self._pc, pid, js, lambda i, d: _topple(p, self.up[i, 0] + d,
-                                                            self.up[i, 1] + d, th, fr))
-        self._fill(self._bc, bid, js, lambda i, d: _contact(
-            p, self.ub[i, 0] + d, self.ub[i, 1] + d, self.ub[i, 2], "right", th))
-        self._fill(self._bpc, bpid, js, lambda i, d: _contact(
-            p, self.ubp[i, 0] + d, self.ubp[i, 1] + d, self.ubp[i, 2], "left", th))
-        pc = np.array([self._pc[(a, j)] for a, j in zip(pid.tolist(), js.tolist())], dtype=float)
-        bc = np.array([self._bc[(a, j)] for a, j in zip(bid.tolist(), js.tolist())], dtype=float)
-        bpc = np.array([self._bpc[(a, j)] for a, j in zip(bpid.tolist(), js.tolist())], dtype=float)
+        pc = self._pc.get(self.pair[rows], js, lambda i, d: _topple(
+            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr, table=self.up.shape[0] >= 4))
+        bc = self._bc.get(self.bid[rows], js, lambda i, d: self._contacts("right", i, d))
+        bpc = self._bpc.get(self.bpid[rows], js, lambda i, d: self._contacts("left", i, d))
         below = np.any(self.H0[rows] + (js * LATTICE_MM)[:, None] <= 0, axis=1)
         return _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
                          pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
@@ -239,13 +289,16 @@ def _closure_ok(design: Design) -> bool:
 
 def window_batch(problem: Problem, designs: list[Design], *,
                  resolution_deg: float = DEFAULT_RESOLUTION_DEG,
-                 friction: np.ndarray | None = None, max_mm: float | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Offset windows of many designs of one problem, sharing work (mm)."""
+                 friction: np.ndarray | None = None, max_mm: float | None = None,
+                 closure_ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Offset windows of many designs of one problem, sharing work (mm).
+
+    ``closure_ok`` (N,) may pass the designs' form-closure verdicts when known.
+    """
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     H0 = np.array([d.arrays()[0] for d in designs])
     O = np.array([d.arrays()[1] for d in designs])
-    ok = np.array([_closure_ok(d) for d in designs])
+    ok = closure_ok if closure_ok is not None else np.array([_closure_ok(d) for d in designs])
     if max_mm is None:
         max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
     return _WindowEngine(problem, H0, O, ok, resolution_deg, fr).windows(max_mm)

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import brentq
 
-from .geometry import (_theta, chord, com_position, edge_angles, rotated_vertices,
+from .geometry import (_theta, chord, chord_grid, com_position, edge_angles, rotated_vertices,
                        vertex_functions)
 from .problem import Problem
 
@@ -118,24 +118,47 @@ def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float
     """
     th = _theta(theta)
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    root, kind = _rolling_pieces(problem, th, d_A_prime, fr, cone=cone, edge=edge)
+    lo = np.where(kind == _LOWER, root, -_INF)
+    hi = np.where(kind == _UPPER, root, _INF)
+    bad = np.any(kind == _BAD, axis=-1)
+    lo = np.where(bad, _INF, lo.max(axis=-1))
+    hi = hi.min(axis=-1)
+    if worst:
+        lo = lo.max(axis=1)
+        lo[_poles_in_box(problem, th, fr[:, 0], fr[:, 1])] = _INF
+        return RollingBounds(lo, hi.min(axis=1))
+    return RollingBounds(lo, hi)
+
+
+_LOWER, _UPPER, _OK, _BAD = 1, -1, 0, 2
+
+
+def _rolling_pieces(problem: Problem, th: np.ndarray, d_A_prime, fr: np.ndarray, *,
+                    cone: str = "both", edge: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds one by one: (root, kind), shape (T, M, E, P), P = cone edges x 3.
+
+    ``kind`` is _LOWER (h > root), _UPPER (h < root), _OK (always true) or _BAD (never).
+    For fixed theta, friction and edge each root is affine in d_A' (only the A' torque
+    depends on it), which :class:`RollingTable` exploits.
+    """
     mu_s, mu_t = fr[:, 0], fr[:, 1]
     Wa, Wp, b = _mode_wrenches(problem, th, d_A_prime, mu_s, mu_t)   # (T, M, 3)
     Dc = _det_cols(b, Wa, Wp)                                         # (T, M)
     s = np.sign(Dc)[..., None]                                        # (T, M, 1)
-
     V = rotated_vertices(problem, th)                                 # (T, n, 2)
     psi = problem.psi[None, :]
     if edge is not None:
         sel = np.broadcast_to(np.asarray(edge), th.shape)[:, None]
         V = np.take_along_axis(V, sel[..., None], axis=1)
         psi = problem.psi[sel]
-    X, Z = V[..., 0][:, None, :], V[..., 1][:, None, :]               # (T, 1, n)
+    X, Z = V[..., 0][:, None, :], V[..., 1][:, None, :]               # (T, 1, E)
     xi = (th[:, None] + psi)[:, None, :]
     vis = np.sin(xi) > 1e-12
     alpha_t = np.arctan(mu_t)[None, :, None]
     sides = (1.0, -1.0) if cone == "both" else (1.0,)
-    lo = np.full(np.broadcast_shapes(Dc.shape + (1,), xi.shape), -_INF)
-    hi = np.full_like(lo, _INF)
+    roots, kinds = [], []
     with np.errstate(divide="ignore", invalid="ignore"):
         cot = np.cos(xi) / np.sin(xi)
         for sg in sides:
@@ -149,18 +172,184 @@ def rolling_bounds(problem: Problem, theta: float | np.ndarray, d_A_prime: float
                 const = s * (al + be * tau0)
                 slope = s * be * k
                 root = -const / slope
-                lo = np.where(slope > 0, np.maximum(lo, root), lo)
-                hi = np.where(slope < 0, np.minimum(hi, root), hi)
-                bad = (slope == 0) & ~(const > 0)
-                lo = np.where(bad, _INF, lo)
-    lo = np.where((s != 0) & vis, lo, _INF)
-    lo = np.where(np.isnan(lo), _INF, lo)
-    hi = np.where(np.isnan(hi), -_INF, hi)
-    if worst:
-        lo = lo.max(axis=1)
-        lo[_poles_in_box(problem, th, mu_s, mu_t)] = _INF
-        return RollingBounds(lo, hi.min(axis=1))
-    return RollingBounds(lo, hi)
+                kind = np.where(slope > 0, _LOWER, np.where(slope < 0, _UPPER,
+                                np.where(const > 0, _OK, _BAD)))
+                kind = np.where((s != 0) & vis & ~np.isnan(root) | (kind == _OK), kind, _BAD)
+                roots.append(np.broadcast_to(root, kind.shape))
+                kinds.append(kind)
+    return np.stack(roots, axis=-1), np.stack(kinds, axis=-1)
+
+
+class RollingTable:
+    """Worst-case rolling bounds on a fixed theta grid, as functions of d_A'.
+
+    For each angle and edge, the bounds over the friction grid and the cone edges are
+    affine in d_A' (see :func:`_rolling_pieces`), so the worst case is a max (min) of
+    affine functions: evaluated for any d_A' at a fraction of the cost of
+    :func:`rolling_bounds`, with the same values.  Angles at or past theta_C (where the
+    sign of ``det[b, W_A', W_P]`` may depend on d_A') are evaluated directly.
+    """
+
+    def __init__(self, problem: Problem, theta: np.ndarray, friction: np.ndarray):
+        self.problem, self.theta, self.fr = problem, theta, friction
+        self.direct = theta >= problem.theta_C
+        tt = theta[~self.direct]
+        r0, k0 = _rolling_pieces(problem, tt, 0.0, friction)
+        r1, k1 = _rolling_pieces(problem, tt, 1.0, friction)
+        same = np.all(k0 == k1, axis=(1, 2, 3))
+        T, M, E, P = r0.shape
+        # (T, E, M*P): friction and pieces flattened
+        with np.errstate(invalid="ignore"):
+            c0 = np.moveaxis(r0, 1, 2).reshape(T, E, M * P)
+            c1 = np.moveaxis(r1 - r0, 1, 2).reshape(T, E, M * P)
+            kind = np.moveaxis(k0, 1, 2).reshape(T, E, M * P)
+            self.lo0 = np.where(kind == _LOWER, c0, -_INF)
+            self.lo1 = np.where(kind == _LOWER, c1, 0.0)
+            self.hi0 = np.where(kind == _UPPER, c0, _INF)
+            self.hi1 = np.where(kind == _UPPER, c1, 0.0)
+        self.bad = np.any(kind == _BAD, axis=-1)
+        self.bad |= _poles_in_box(problem, tt, friction[:, 0], friction[:, 1])[:, None]
+        # Keep only lines that can be on the envelope for d_A' in [0, h_max]; queries
+        # outside that range use all lines.
+        self.h_max = 2.0 * float(np.ptp(problem.vertices[:, 1])) + 10.0
+        self.full = (self.lo0, self.lo1, self.hi0, self.hi1)
+        self.lo = _Ragged(*_envelope(self.lo0, self.lo1, self.h_max, upper=True, skip=self.bad))
+        self.hi = _Ragged(*_envelope(self.hi0, self.hi1, self.h_max, upper=False, skip=self.bad))
+        idx = np.full(theta.size, -1)
+        idx[~self.direct] = np.arange(tt.size)
+        self.direct[~self.direct] = ~same  # kinds that change with d_A': evaluate directly
+        self.idx = idx
+
+    def bounds(self, it: np.ndarray, edge: np.ndarray, d_A_prime: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) for angles ``theta[it]``, edges and A' heights (arrays of one shape)."""
+        lo = np.empty(it.shape)
+        hi = np.empty(it.shape)
+        d = self.direct[it]
+        if np.any(d):
+            rb = rolling_bounds(self.problem, self.theta[it[d]], d_A_prime[d], self.fr,
+                                edge=edge[d])
+            lo[d], hi[d] = rb.lo[:, 0], rb.hi[:, 0]
+        inside = (d_A_prime >= 0) & (d_A_prime <= self.h_max)
+        sel = ~d & inside
+        if np.any(sel):
+            j, e, h = self.idx[it[sel]], edge[sel], d_A_prime[sel]
+            lo[sel] = np.where(self.bad[j, e], _INF, self.lo.max(j, e, h))
+            hi[sel] = -self.hi.max(j, e, h, negate=True)
+        sel = ~d & ~inside
+        if np.any(sel):
+            l0, l1, h0, h1 = self.full
+            j, e, h = self.idx[it[sel]], edge[sel], d_A_prime[sel][:, None]
+            lo[sel] = np.where(self.bad[j, e], _INF, (l0[j, e] + l1[j, e] * h).max(-1))
+            hi[sel] = (h0[j, e] + h1[j, e] * h).min(-1)
+        return lo, hi
+
+
+class _Ragged:
+    """Lines ``c0 + c1 h`` per (angle, edge), stored flat; evaluates their max per query."""
+
+    def __init__(self, c0: np.ndarray, c1: np.ndarray):
+        T, E, K = c0.shape
+        fin = np.isfinite(c0).reshape(T * E, K)
+        self.count = fin.sum(-1)
+        self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
+        self.c0 = c0.reshape(T * E, K)[fin]
+        self.c1 = c1.reshape(T * E, K)[fin]
+        self.E = E
+
+    def max(self, j: np.ndarray, e: np.ndarray, h: np.ndarray, *, negate: bool = False
+            ) -> np.ndarray:
+        r = j * self.E + e
+        n = self.count[r]
+        out = np.full(r.shape, -_INF)
+        has = n > 0
+        if not np.any(has):
+            return out
+        rr, nn, hh = r[has], n[has], h[has]
+        seg = np.concatenate([[0], np.cumsum(nn)[:-1]])
+        idx = np.repeat(self.start[rr] - seg, nn) + np.arange(nn.sum())
+        sg = -1.0 if negate else 1.0
+        v = sg * (self.c0[idx] + self.c1[idx] * np.repeat(hh, nn))
+        out[has] = np.maximum.reduceat(v, seg)
+        return out
+
+
+def _envelope(c0: np.ndarray, c1: np.ndarray, h_max: float, *, upper: bool,
+              skip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Drop lines ``c0 + c1 h`` that are never the max (min) on [0, h_max].
+
+    A line that is extreme somewhere in a sample interval of width dh is within
+    (max slope - min slope) * dh of the extreme at the interval's end, so keeping every
+    line that comes that close at some sample keeps the envelope exact.  Done twice: a
+    coarse pass on all lines, a fine pass on the survivors.  ``skip`` (T, E) marks entries
+    whose lines are never used.
+    """
+    sgn = 1.0 if upper else -1.0
+    a0, a1 = sgn * c0, sgn * c1                       # now always an upper envelope
+    keep = np.isfinite(a0)
+    if skip is not None:
+        keep &= ~skip[..., None]
+    # identical lines (friction values that a bound does not depend on): keep one
+    z = np.where(keep, a0 + 1j * a1, np.inf)
+    order = np.argsort(z, axis=-1)
+    zs = np.take_along_axis(z, order, -1)
+    dup = np.zeros(zs.shape, dtype=bool)
+    dup[..., 1:] = np.isclose(zs[..., 1:].real, zs[..., :-1].real, rtol=1e-12, atol=1e-12) \
+        & np.isclose(zs[..., 1:].imag, zs[..., :-1].imag, rtol=1e-12, atol=1e-12)
+    first = np.ones(keep.shape, dtype=bool)
+    np.put_along_axis(first, order, ~dup, -1)
+    keep &= first
+    for n_s in (33, 257):
+        hs = np.linspace(0.0, h_max, n_s)
+        dh = hs[1] - hs[0]
+        K = max(1, int(keep.sum(axis=-1).max()))
+        order = np.argsort(~keep, axis=-1, kind="stable")[..., :K]
+        b0 = np.take_along_axis(np.where(keep, a0, -np.inf), order, -1)
+        b1 = np.take_along_axis(np.where(keep, a1, 0.0), order, -1)
+        fin = np.isfinite(b0)
+        new = np.zeros(b0.shape, dtype=bool)
+        T = b0.shape[0]
+        step = max(1, int(4_000_000 // max(1, b0[0].size * n_s)))
+        for t0 in range(0, T, step):
+            sl = slice(t0, t0 + step)
+            y = np.where(fin[sl, ..., None], b0[sl, ..., None] + b1[sl, ..., None] * hs, -np.inf)
+            top = y.max(axis=-2, keepdims=True)
+            s_hi = np.where(fin[sl], b1[sl], -np.inf).max(-1)
+            s_lo = np.where(fin[sl], b1[sl], np.inf).min(-1)
+            spread = np.where(np.isfinite(s_hi - s_lo), s_hi - s_lo, 0.0)[..., None, None]
+            new[sl] = np.any(y >= top - spread * dh - 1e-9, axis=-1) & fin[sl]
+        keep = np.zeros(keep.shape, dtype=bool)
+        np.put_along_axis(keep, order, new, -1)
+    K = max(1, int(keep.sum(axis=-1).max()))
+    order = np.argsort(~keep, axis=-1, kind="stable")[..., :K]
+    k0 = np.take_along_axis(np.where(keep, c0, -sgn * np.inf), order, -1)
+    k1 = np.take_along_axis(np.where(keep, c1, 0.0), order, -1)
+    return k0, k1
+
+
+_TABLES: dict = {}
+
+
+_TABLE_MIN_PAIRS = 64
+
+
+def _cached_table(problem: Problem, theta: np.ndarray, friction: np.ndarray, *,
+                  build: bool) -> RollingTable | None:
+    key = (id(problem), theta.size, float(theta[-1]), friction.tobytes())
+    tab = _TABLES.get(key)
+    if tab is not None and tab.problem is problem:
+        return tab
+    if not build:
+        return None
+    if len(_TABLES) > 32:
+        _TABLES.clear()
+    tab = _TABLES[key] = RollingTable(problem, theta, friction)
+    return tab
+
+
+def rolling_table(problem: Problem, theta: np.ndarray, friction: np.ndarray) -> RollingTable:
+    """A cached :class:`RollingTable` for this problem, grid and friction values."""
+    return _cached_table(problem, theta, friction, build=True)
 
 
 def _poles_in_box(problem: Problem, theta: np.ndarray, mu_s: np.ndarray, mu_t: np.ndarray
@@ -290,6 +479,32 @@ def toppling_slacks(problem: Problem, theta: np.ndarray, d_A: np.ndarray | float
     s15 = np.where(e >= 0, np.minimum(h - rb.lo[:, 0], rb.hi[:, 0] - h), -_INF)
     s16 = vertex_functions(problem, th).max(axis=1) - h
     return {"edge": e, "s15": s15, "s16": s16}
+
+
+def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
+                         d_A_prime: np.ndarray, friction: np.ndarray | None = None, *,
+                         table: bool | None = None) -> dict[str, np.ndarray]:
+    """:func:`toppling_slacks` for N tip pairs on one theta grid; arrays of shape (N, T).
+
+    With ``table`` (default: when N is large) a cached :class:`RollingTable` is built or
+    reused, so many pairs on one grid cost little; the numbers are the same.
+    """
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    N, T = d_A.size, theta.size
+    it = np.tile(np.arange(T), N)
+    h = np.repeat(d_A, T)
+    hp = np.repeat(d_A_prime, T)
+    e = chord_grid(problem, theta, h.reshape(N, T)).edge_right.reshape(-1)
+    tab = _cached_table(problem, theta, fr,
+                        build=N >= _TABLE_MIN_PAIRS if table is None else table)
+    if tab is None:  # a few pairs: building the table would cost more than it saves
+        rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=np.maximum(e, 0))
+        lo, hi = rb.lo[:, 0], rb.hi[:, 0]
+    else:
+        lo, hi = tab.bounds(it, np.maximum(e, 0), hp)
+    s15 = np.where(e >= 0, np.minimum(h - lo, hi - h), -_INF)
+    s16 = vertex_functions(problem, theta).max(axis=1)[it] - h
+    return {"edge": e.reshape(N, T), "s15": s15.reshape(N, T), "s16": s16.reshape(N, T)}
 
 
 def pushing_slack(problem: Problem, d_A_prime: float | np.ndarray,
