@@ -40,6 +40,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-window", action="store_true", help="skip the offset window")
     p.add_argument("-o", "--output", metavar="FILE",
                    help="write the design with its certificate to FILE")
+    p = sub.add_parser("design", help="compute jaw designs for a part")
+    p.add_argument("part", nargs="?", default=DEFAULT_PART,
+                   help=f"part file (.toml/.json) or embedded name (default {DEFAULT_PART})")
+    p.add_argument("--method", choices=("sample",), default="sample",
+                   help="sample: the paper's exhaustive sampler (default)")
+    p.add_argument("--k", type=int, default=10, help="sample points per edge (default 10)")
+    p.add_argument("--top", type=int, default=10, help="designs shown in the table (default 10)")
+    p.add_argument("--no-rank", action="store_true",
+                   help="skip the offset windows (faster); rank by margin_mm")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("-o", "--output", metavar="FILE", help="write all solutions to FILE (JSON)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("bench", help="benchmark the sampler (ratios measured in one run)")
+    p.add_argument("--quick", action="store_true", help="a short run (small k)")
     return ap
 
 
@@ -165,7 +180,66 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0 if cert.valid else 1
 
 
-_COMMANDS = {"parts": _cmd_parts, "info": _cmd_info, "check": _cmd_check}
+def _design_row(rank: int, d) -> str:
+    c = d.certificate
+    h, o = d.heights, d.offsets
+    win = c.offset_window_mm or (float("nan"), float("nan"))
+    return (f"{rank:>4}  {c.half_width_mm:6.2f}  [{win[0]:6.2f}, {win[1]:5.2f}]  {c.margin_mm:7.3f}  "
+            f"{c.closure_margin:7.4f}  {h['d_A']:7.2f} {h['d_A_prime']:7.2f} {h['d_B']:7.2f} "
+            f"{h['d_B_prime']:7.2f}  {o['x_AB']:7.2f} {o['x_A_prime_B_prime']:7.2f}")
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from .problem import load_problem
+    from .sampler import sample_designs
+
+    if args.k < 1:
+        raise GripAlignError(f"--k: must be >= 1, got {args.k}")
+    if args.top < 0:
+        raise GripAlignError(f"--top: must be >= 0, got {args.top}")
+    problem = load_problem(args.part)
+    res = sample_designs(problem, args.k, rank=not args.no_rank,
+                         progress=False if args.no_progress else None)
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as fh:
+            json.dump([d.to_dict() for d in res.designs], fh, indent=1)
+            fh.write("\n")
+    if args.json:
+        print(json.dumps(res.to_dict(), indent=1))
+    else:
+        st = res.stats
+        print(f"part {problem.name}: sampler k = {args.k}: {res.message} "
+              f"({st.time_s:.2f} s)")
+        print(f"  candidates: " + ", ".join(f"{r} {n}" for r, n in st.candidates.items()))
+        print(f"  toppling pairs {st.pairs_feasible}/{st.pairs_tested} feasible; accessible B "
+              f"{st.B_accessible}, B' {st.B_prime_accessible} (summed over pairs); "
+              f"form-closure checks {st.closure_checks}; solutions {st.solutions}")
+        if res.designs and args.top:
+            print("  rank  half    window [mm]      margin  closure     d_A    d_A'     d_B"
+                  "    d_B'     x_AB   x_A'B'")
+            for i, d in enumerate(res.designs[:args.top], 1):
+                print("  " + _design_row(i, d))
+            best = res.designs[0]
+            print(f"  best design (certified {'valid' if best.certificate.valid else 'INVALID'}), "
+                  "tips at theta_d (canonical frame, mm):")
+            for role, c in best.tips.items():
+                print(f"    {role:<8} x = {c.x:8.3f}  z = {c.z:8.3f}  on e{c.edge}, w = {c.w:.3f}")
+        if args.output:
+            print(f"  wrote {len(res.designs)} designs to {args.output}")
+    if res.status == "interrupted":
+        return 130
+    return 0 if res.success else 1
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import main_bench
+
+    main_bench(quick=args.quick)
+    return 0
+
+
+_COMMANDS = {"parts": _cmd_parts, "info": _cmd_info, "check": _cmd_check,
+             "design": _cmd_design, "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

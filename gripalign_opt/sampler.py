@@ -196,35 +196,56 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     return sols, iA.size, int(feas.sum()), nB, nBp, checks
 
 
+def _pair_feasible(problem, A, Ap, a, ap, theta, fr) -> bool:
+    one = np.ones(1)
+    if not (A.z[a] > 0 and Ap.z[ap] > 0):
+        return False
+    return bool(_pair_ok(_pair_conditions(problem, A.z[a] * one, Ap.z[ap] * one, theta, fr), 1)[0])
+
+
+def _fixture_ok(problem, drive, fix, i, j, side, theta) -> bool:
+    one = np.ones(1)
+    return bool(fix.z[j] > 0 and _access_conditions(
+        problem, drive.z[i] * one, fix.z[j] * one, (fix.x[j] - drive.x[i]) * one, side,
+        theta)[0][0] > 0)
+
+
+def _closes(problem, pts, a, ap, b, bp) -> bool:
+    A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
+    P = np.array([[[A.x[a], A.z[a]], [Ap.x[ap], Ap.z[ap]], [B.x[b], B.z[b]], [Bp.x[bp], Bp.z[bp]]]])
+    E = np.array([[A.edge[a], Ap.edge[ap], B.edge[b], Bp.edge[bp]]])
+    return bool(_closure_arrays(problem, P, E)[0][0])
+
+
+def _candidate_ok(problem: Problem, pts: dict[str, _Points], a: int, ap: int, b: int, bp: int,
+                  theta: np.ndarray, fr: np.ndarray) -> bool:
+    """The sampler's verdict on one sampled four-tip candidate (the naive stages)."""
+    return (_pair_feasible(problem, pts["A"], pts["A_prime"], a, ap, theta, fr)
+            and _fixture_ok(problem, pts["A"], pts["B"], a, b, "right", theta)
+            and _fixture_ok(problem, pts["A_prime"], pts["B_prime"], ap, bp, "left", theta)
+            and _closes(problem, pts, a, ap, b, bp))
+
+
 def _naive(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.ndarray,
            progress: Callable[[int], None] | None):
     """The paper's steps with plain loops, one candidate at a time (the reference)."""
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
-    one = np.ones(1)
     sols = []
     tested = feasible = nB = nBp = checks = 0
     for ap in range(len(Ap)):
         for a in range(len(A)):
             tested += 1
-            if not (A.z[a] > 0 and Ap.z[ap] > 0):
-                continue
-            pc = _pair_conditions(problem, A.z[a] * one, Ap.z[ap] * one, theta, fr)
-            if not _pair_ok(pc, 1)[0]:
+            if not _pair_feasible(problem, A, Ap, a, ap, theta, fr):
                 continue
             feasible += 1
-            bs = [b for b in range(len(B)) if B.z[b] > 0 and _access_conditions(
-                problem, A.z[a] * one, B.z[b] * one, (B.x[b] - A.x[a]) * one, "right", theta)[0][0] > 0]
-            bps = [b for b in range(len(Bp)) if Bp.z[b] > 0 and _access_conditions(
-                problem, Ap.z[ap] * one, Bp.z[b] * one, (Bp.x[b] - Ap.x[ap]) * one, "left",
-                theta)[0][0] > 0]
+            bs = [b for b in range(len(B)) if _fixture_ok(problem, A, B, a, b, "right", theta)]
+            bps = [b for b in range(len(Bp))
+                   if _fixture_ok(problem, Ap, Bp, ap, b, "left", theta)]
             nB += len(bs)
             nBp += len(bps)
             for b, bp in itertools.product(bs, bps):
                 checks += 1
-                P = np.array([[[A.x[a], A.z[a]], [Ap.x[ap], Ap.z[ap]], [B.x[b], B.z[b]],
-                               [Bp.x[bp], Bp.z[bp]]]])
-                E = np.array([[A.edge[a], Ap.edge[ap], B.edge[b], Bp.edge[bp]]])
-                if _closure_arrays(problem, P, E)[0][0]:
+                if _closes(problem, pts, a, ap, b, bp):
                     sols.append((a, ap, b, bp))
         if progress:
             progress(0)

@@ -330,7 +330,7 @@ def _envelope(c0: np.ndarray, c1: np.ndarray, h_max: float, *, upper: bool,
 _TABLES: dict = {}
 
 
-_TABLE_MIN_PAIRS = 64
+_TABLE_MIN_PAIRS = 128
 
 
 def _cached_table(problem: Problem, theta: np.ndarray, friction: np.ndarray, *,
@@ -450,17 +450,19 @@ def theta_E(problem: Problem, d_A_prime: float, friction: np.ndarray | None = No
         return _det_cols(b, Wa, Wp)
 
     D = dc(grid, slice(None))                             # (T, M)
+    if np.any(D[0] == 0):
+        return 0.0
+    flips = np.sign(D) != np.sign(D[0])
+    first = np.where(flips.any(axis=0), np.argmax(flips, axis=0), grid.size)
+    k = int(first.min())
+    if k == grid.size:
+        return problem.theta_l
+    # only the friction values whose sign flips in the earliest grid interval can win
     best = problem.theta_l
-    for j in range(fr.shape[0]):
-        col = D[:, j]
-        flip = np.flatnonzero(np.sign(col) != np.sign(col[0]))
-        if col[0] == 0:
-            return 0.0
-        if flip.size:
-            k = flip[0]
-            r = brentq(lambda t: float(dc(np.array([t]), slice(j, j + 1))[0, 0]),
-                       grid[k - 1], grid[k], xtol=1e-13)
-            best = min(best, r)
+    for j in np.flatnonzero(first == k):
+        r = brentq(lambda t: float(dc(np.array([t]), slice(j, j + 1))[0, 0]),
+                   grid[k - 1], grid[k], xtol=1e-13)
+        best = min(best, r)
     return float(best)
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 
 from gripalign_opt import embedded_parts, load_design
+from gripalign_opt import cli
 from gripalign_opt.cli import main
 from gripalign_opt.design import Design, example_design
 
@@ -275,3 +276,50 @@ def test_console_script(tmp_path):
     assert r.returncode == 2
     assert len(r.stderr.splitlines()) == 1 and r.stderr.startswith("gripalign: ")
     assert r.stdout == ""
+
+
+# ---------------------------------------------------------------- design (sampler)
+def test_design_sample_table_json_and_output(tmp_path, capsys):
+    out = tmp_path / "sols.json"
+    code = cli.main(["design", "--k", "3", "--no-progress", "-o", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0
+    assert "solutions" in text and "best design (certified valid)" in text
+    data = json.loads(out.read_text())
+    assert isinstance(data, list) and data
+    assert all(d["certificate"]["valid"] for d in data)
+    # each written design is a self-contained design file that check accepts
+    one = tmp_path / "one.json"
+    one.write_text(json.dumps(data[0]))
+    assert cli.main(["check", str(one), "--no-window"]) == 0
+    capsys.readouterr()
+    assert cli.main(["design", "--k", "3", "--json", "--no-progress", "--no-rank"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["success"] and res["stats"]["solutions"] == len(res["designs"])
+
+
+def test_design_no_solution_exits_1(tmp_path, capsys):
+    part = tmp_path / "late.toml"
+    part.write_text(
+        'vertices = [[0, 0], [51.2, 0], [64.1, 57.2], [37.5, 96.2], [-32.2, 44.6]]\n'
+        'com = [21.9, 42.3]\ntheta_d_deg = 30.0\n')
+    assert cli.main(["design", str(part), "--k", "2", "--no-progress", "--no-rank"]) == 1
+    assert "no solution" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [["design", "--k", "0"], ["design", "nope"],
+                                  ["design", "--top", "-1"]])
+def test_design_bad_input_exits_2(argv, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gripalign: ")
+
+
+def test_readme_test_command_is_what_ci_runs():
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text().splitlines()
+    block = readme[readme.index("```bash") + 1: readme.index("```bash") + 3]
+    ci = [ln for ln in (root / ".ci" / "run").read_text().splitlines()
+          if ln.startswith("python3 -m venv")]
+    assert ci == [block[1]]
+    assert "gripalign design" in block[0]

@@ -246,3 +246,23 @@ def test_toppling_slacks_fig12():
     s = toppling_slacks(d.problem, np.array([0.0]), d.heights["d_A"], d.heights["d_A_prime"])
     assert s["s16"][0] == pytest.approx(96.2 - d.heights["d_A"])
     assert s["edge"][0] == 2  # e3
+
+
+def test_rolling_table_equals_direct_evaluation():
+    """The affine-in-d_A' table (with its pruned envelopes) gives the direct numbers."""
+    from gripalign_opt import embedded_parts
+    from gripalign_opt.toppling import toppling_slacks_grid
+    rng = np.random.default_rng(21)
+    probs = [load_problem(n) for n in embedded_parts()] + [random_problem(rng) for _ in range(10)]
+    for p in probs:
+        th = np.linspace(0, p.theta_d + 0.05, 200)
+        N = 40
+        dA = rng.uniform(0.5, p.vertices[:, 1].max(), N)
+        dAp = rng.uniform(0.2, 1.5 * max(p.vertices[-1, 1], 1.0), N)
+        g = toppling_slacks_grid(p, th, dA, dAp, table=True)
+        d = toppling_slacks(p, np.tile(th, N), np.repeat(dA, th.size), np.repeat(dAp, th.size))
+        for key in ("s15", "s16", "edge"):
+            a, b = g[key].ravel(), d[key]
+            assert np.array_equal(np.isfinite(a), np.isfinite(b))
+            fin = np.isfinite(a)
+            assert np.allclose(a[fin], b[fin], rtol=0, atol=1e-9)
