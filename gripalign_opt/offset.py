@@ -279,7 +279,7 @@ class _WindowEngine:
                 al = self.aligned(todo, sign * mid)
                 a[todo] = np.where(al, mid, a[todo])
                 b[todo] = np.where(al, b[todo], mid)
-            out.append(np.where(ok0, sign * a * LATTICE_MM, 0.0))
+            out.append(np.where(ok0, np.round(sign * a * LATTICE_MM, 9), 0.0))
         return out[0], out[1]
 
 

@@ -307,12 +307,17 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     method = f"sample k={k}"
     designs = [_design(problem, pts, a, ap, b, bp, method) for a, ap, b, bp in sols]
     certs: list[Certificate] = []
+    bar = _bar(progress and len(designs) > 200 if progress is not None else None, total=1,
+               desc=f"certifying and ranking {len(designs)} solutions")
     if designs and not interrupted:
         try:
             certs = certify_many(problem, designs, resolution_deg=resolution_deg, window=rank)
         except KeyboardInterrupt:
             interrupted = True
             certs = certify_many(problem, designs, resolution_deg=resolution_deg, window=False)
+    if bar:
+        bar.update(1)
+        bar.close()
     judged = [d.with_certificate(c) for d, c in zip(designs, certs) if c.valid]
     if len(judged) != len(certs):  # the pre-filter and the judge must agree
         raise RuntimeError(f"sampler: {len(certs) - len(judged)} sampled solutions failed "
