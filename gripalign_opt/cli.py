@@ -210,7 +210,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
         st = res.stats
         print(f"part {problem.name}: sampler k = {args.k}: {res.message} "
               f"({st.time_s:.2f} s)")
-        print(f"  candidates: " + ", ".join(f"{r} {n}" for r, n in st.candidates.items()))
+        print("  candidates: " + ", ".join(f"{r} {n}" for r, n in st.candidates.items()))
         print(f"  toppling pairs {st.pairs_feasible}/{st.pairs_tested} feasible; accessible B "
               f"{st.B_accessible}, B' {st.B_prime_accessible} (summed over pairs); "
               f"form-closure checks {st.closure_checks}; solutions {st.solutions}")

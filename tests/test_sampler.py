@@ -108,3 +108,33 @@ def test_bad_k():
     from gripalign_opt import GripAlignError
     with pytest.raises(GripAlignError, match="^k:"):
         sample_designs(load_problem("fig11"), 0)
+
+
+def test_ctrl_c_during_ranking_keeps_the_certified_solutions(monkeypatch):
+    import gripalign_opt.sampler as S
+    real = S.certify_many
+    calls = []
+
+    def interrupted(problem, designs, **kw):
+        calls.append(kw.get("window"))
+        if kw.get("window"):
+            raise KeyboardInterrupt
+        return real(problem, designs, **kw)
+
+    monkeypatch.setattr(S, "certify_many", interrupted)
+    res = sample_designs(load_problem("fig11"), 3, progress=False)
+    assert calls == [True, False]
+    assert res.status == "interrupted" and res.stats.interrupted
+    assert res.designs and all(d.certificate.valid for d in res.designs)
+    assert "interrupted" in res.message
+
+
+def test_ctrl_c_during_search_returns_cleanly(monkeypatch):
+    import gripalign_opt.sampler as S
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(S, "_fast", boom)
+    res = sample_designs(load_problem("fig11"), 3, progress=False)
+    assert res.status == "interrupted" and not res.success and res.designs == ()
