@@ -6,10 +6,12 @@ judges every design with one exact certificate (:func:`certify`).
 Units at every interface: millimetres and degrees.
 """
 
-from .certificate import Certificate, Condition, OffsetOutcome, certify, offset_response, offset_window
+from .certificate import (Certificate, Condition, OffsetOutcome, certify, certify_many,
+                          offset_response, offset_window)
 from .design import Contact, Design, example_design, example_designs, load_design
 from .errors import GripAlignError
 from .problem import Friction, Problem, embedded_parts, load_problem
+from .sampler import SampleResult, SamplerStats, sample_designs
 
 __all__ = [
     "Certificate",
@@ -20,7 +22,10 @@ __all__ = [
     "GripAlignError",
     "OffsetOutcome",
     "Problem",
+    "SampleResult",
+    "SamplerStats",
     "certify",
+    "certify_many",
     "embedded_parts",
     "example_design",
     "example_designs",
@@ -28,6 +33,7 @@ __all__ = [
     "load_problem",
     "offset_response",
     "offset_window",
+    "sample_designs",
 ]
 
 __version__ = "0.1.0"

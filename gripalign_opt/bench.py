@@ -8,8 +8,11 @@ test asserts a wall time.  Three parts:
    check that both return the same solution set, and, separately, the cost of ranking
    (``rank=True`` minus ``rank=False`` for the fast implementation).
 2. The fast sampler's time (search and ranking) and peak memory at several k on
-   ``fig11`` and at the largest k on ``many_vertices``; each case runs in a fresh
-   subprocess, whose ``ru_maxrss`` is read after the imports (baseline) and after each run.
+   ``fig11`` and at the largest k on ``many_vertices``; each run (rank=False, then
+   rank=True) in a fresh subprocess, whose peak memory is read after the imports
+   (baseline) and after the run.  The peak is VmHWM of ``/proc/self/status``;
+   ``ru_maxrss`` is reported beside it, but on Linux a child inherits its parent's
+   ``ru_maxrss`` across fork and exec, so it only bounds the child's own peak from above.
 3. Growth with k and with n against the paper's O(n^4 k^4): fitted log-log exponents of
    the times and of the stage counts of :class:`~gripalign_opt.sampler.SamplerStats`.
 
@@ -19,8 +22,9 @@ stage dominates: ``search`` (the candidate stages: toppling pairs, accessibility
 closure), ``certify`` (the one judge on every solution: without windows when
 ``rank=False``, with them when ``rank=True``) and ``other`` (building the designs, sorting).
 
-Times are wall-clock seconds (``time.perf_counter``), memory in MB (1 MB = 1024 kB of
-``ru_maxrss``, which Linux gives in kB).
+Every timed run uses a freshly loaded part, so no cache of an earlier run carries over
+(the fast search builds a rolling-bound table per part object); "warm" rows say when not.
+Times are wall-clock seconds (``time.perf_counter``), memory in MB (1 MB = 1024 kB).
 """
 
 from __future__ import annotations
@@ -365,7 +369,7 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     say(f"gripalign bench{' (quick)' if quick else ''}: exhaustive sampler, fast vs naive, "
         "time and memory")
     say(f"python {sys.version.split()[0]}, numpy {np.__version__}, {os.cpu_count()} cores, "
-        f"{_ram_mb() / 1024:.0f} GB RAM; times: wall s (perf_counter); memory: MB of ru_maxrss")
+        f"{_ram_mb() / 1024:.0f} GB RAM; times: wall s (perf_counter); memory: MB (1 MB = 1024 kB)")
     say("phases of a run: search = the sampler's candidate stages (toppling pairs, "
         "accessibility, form closure); certify = certify_many on every solution (no windows "
         "when rank=False, windows when rank=True); other = building designs, sorting")
@@ -384,34 +388,38 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     warm_runs = [_timed(p_warm, k_ratio, "fast", False) for _ in range(reps_fast + 1)][1:]
     t_warm = _best(warm_runs)[1]
     res_naive, t_naive = _timed(_fresh(fig11), k_ratio, "naive", False)
+    t_naive_warm = _timed(p_warm, k_ratio, "naive", False)[1]  # reuses p_warm's table
     rank_runs = [_timed(_fresh(fig11), k_ratio, "fast", True) for _ in range(reps_fast)]
     res_rank, t_rank = _best(rank_runs)
     s_fast, s_naive, s_rank = tip_set(res_fast), tip_set(res_naive), tip_set(res_rank)
     sets_match = s_fast == s_naive and len(res_fast.designs) == len(res_naive.designs)
     say(f"  timing: every run on a freshly loaded part (no cache carried over: the cost of one "
         f"call); fast = best of {reps_fast}, naive = 1 run (it takes "
-        f"{t_naive['total']:.1f} s); 'warm' = best of {reps_fast} repeated calls on one part "
-        "object, after a first call that built its cached rolling-bound table (the naive "
-        "search never uses that table)")
+        f"{t_naive['total']:.1f} s); 'warm' = repeated calls on one part object after a first "
+        "call built its cached rolling-bound table (fast: best of "
+        f"{reps_fast}; naive: 1 run, it never builds the table but uses one that exists)")
     _table(out, ["run", "total s", "search s", "certify s", "other s", "solutions"],
            [["naive, 1 run", t_naive["total"], t_naive["search"], t_naive["certify"],
              t_naive["other"], len(res_naive.designs)],
             [f"fast, best of {reps_fast}", t_fast["total"], t_fast["search"], t_fast["certify"],
              t_fast["other"], len(res_fast.designs)],
+            ["naive warm, 1 run", t_naive_warm["total"], t_naive_warm["search"],
+             t_naive_warm["certify"], t_naive_warm["other"], len(res_naive.designs)],
             [f"fast warm, best of {reps_fast}", t_warm["total"], t_warm["search"],
              t_warm["certify"], t_warm["other"], len(warm_runs[0][0].designs)],
             [f"fast rank=True, best of {reps_fast}", t_rank["total"], t_rank["search"],
              t_rank["certify"], t_rank["other"], len(res_rank.designs)]])
     speedup = t_naive["total"] / t_fast["total"]
     speedup_search = t_naive["search"] / t_fast["search"]
-    speedup_warm = t_naive["total"] / t_warm["total"]
-    speedup_warm_search = t_naive["search"] / t_warm["search"]
+    speedup_warm = t_naive_warm["total"] / t_warm["total"]
+    speedup_warm_search = t_naive_warm["search"] / t_warm["search"]
     ranking_s = t_rank["total"] - t_fast["total"]
     say(f"  ratio naive/fast at k = {k_ratio} (rank=False): {speedup:.1f}x  "
         f"({t_naive['total']:.3f} s / {t_fast['total']:.3f} s; goal >= 50x: "
         f"{'met' if speedup >= 50 else 'NOT met'})")
     say(f"  ratio of the search phase alone (certification excluded): {speedup_search:.1f}x; "
-        f"warm: {speedup_warm:.1f}x in total, {speedup_warm_search:.1f}x for the search phase")
+        f"warm (both reusing the table): {speedup_warm:.1f}x in total, "
+        f"{speedup_warm_search:.1f}x for the search phase")
     say(f"  solution sets (tip tuples rounded to 1e-9 mm): naive == fast: {sets_match} "
         f"({len(s_naive)} naive, {len(s_fast)} fast); rank=True gives the same set: "
         f"{s_rank == s_fast}")
@@ -421,6 +429,7 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         f"{t_fast['certify']:.3f} s)")
     ratio = {"part": "fig11", "k": k_ratio, "naive_s": t_naive["total"],
              "fast_s": t_fast["total"], "fast_warm_s": t_warm["total"],
+             "naive_warm_s": t_naive_warm["total"], "naive_warm_phases": t_naive_warm,
              "fast_repeats": reps_fast, "naive_repeats": 1, "speedup": speedup,
              "speedup_search": speedup_search, "speedup_warm": speedup_warm,
              "speedup_warm_search": speedup_warm_search,
