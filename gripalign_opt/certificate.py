@@ -14,7 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from .accessibility import gap_grid
-from .closure import form_closure_minors, signed_minors
+from .closure import signed_minors
 from .design import ROLES, Design
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices, theta_T, vertex_functions
@@ -110,21 +110,6 @@ def _num(v: float | None) -> float | None | str:
     if math.isinf(v):
         return "inf" if v > 0 else "-inf"
     return round(v, 6)
-
-
-def _closure(problem: Problem, design: Design) -> tuple[bool, float]:
-    """(form closure by the signed minors, closure margin or 0).
-
-    The margin is the value of Trinkle's LP, computed in closed form: with rank W = 3 the
-    LP's only feasible point is the signed-minor vector scaled to sum 1
-    (formulations/form_closure.md; tests/test_closure.py checks the LP gives the same).
-    """
-    W = design.wrench()
-    ok = bool(form_closure_minors(W))
-    if not ok:
-        return False, 0.0
-    lam = signed_minors(W)
-    return True, float(np.min(lam / lam.sum()))
 
 
 # ---------------------------------------------------------------- batch conditions

@@ -24,7 +24,7 @@ from .problem import Problem, _point, load_problem
 if TYPE_CHECKING:
     from .certificate import Certificate
 
-def rotated_vertices_point(q: np.ndarray, theta: float) -> np.ndarray:
+def _rotate_point(q: np.ndarray, theta: float) -> np.ndarray:
     c, s = math.cos(theta), math.sin(theta)
     return np.array([c * q[0] - s * q[1], s * q[0] + c * q[1]])
 
@@ -87,7 +87,7 @@ class Design:
         pts = np.array([[self.tips[r].x, self.tips[r].z] for r in ROLES])
         e = ev[[self.tips[r].edge - 1 for r in ROLES]]
         nrm = np.column_stack([-e[:, 1], e[:, 0]])  # inward: the CCW edge turned +90 deg
-        com = rotated_vertices_point(p.com, p.theta_d)
+        com = _rotate_point(p.com, p.theta_d)
         return wrench_matrix(pts, nrm, com, p.char_length)
 
     def with_certificate(self, certificate: "Certificate") -> "Design":

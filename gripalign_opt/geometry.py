@@ -26,7 +26,6 @@ __all__ = [
     "chord",
     "chord_grid",
     "theta_T",
-    "critical_angles",
 ]
 
 
@@ -178,8 +177,3 @@ def theta_T(problem: Problem, d_A_prime: float) -> float:
     if k.size == 0:
         return problem.theta_l
     return float(brentq(f, grid[k[0] - 1], grid[k[0]], xtol=1e-13))
-
-
-def critical_angles(problem: Problem) -> dict[str, float]:
-    """theta_C and theta_l (rad); theta_T, theta_E depend on the tips (see toppling)."""
-    return {"theta_C": problem.theta_C, "theta_l": problem.theta_l}
