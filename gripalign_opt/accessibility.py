@@ -23,6 +23,20 @@ __all__ = ["clearance_B", "clearance_B_prime", "chord_end_rate", "clearance_rate
            "gap_grid"]
 
 
+def gap(x_drive: np.ndarray, x_fix: np.ndarray, offset, side: str) -> np.ndarray:
+    """Gap (mm) between a fixturing tip and the part from the chord ends at the driving
+    and fixturing heights; ``+inf`` where the fixturing tip is above the part."""
+    with np.errstate(invalid="ignore"):
+        g = x_drive + offset - x_fix if side == "right" else x_fix - x_drive - offset
+    return np.where(np.isnan(x_fix), np.inf, g)
+
+
+def _rate_on_edge(X, Z, xi, h):
+    """``dx/dtheta`` of the point at height h on the edge through (X, Z) at angle xi."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -Z - X * np.cos(xi) / np.sin(xi) - (h - Z) / np.sin(xi) ** 2
+
+
 def clearance_B(problem: Problem, theta: float | np.ndarray, d_A: float | np.ndarray,
                 d_B: float | np.ndarray, x_AB: float) -> np.ndarray:
     """Horizontal gap (mm) between tip B and the part; ``+inf`` where B is above it.
@@ -35,18 +49,15 @@ def clearance_B(problem: Problem, theta: float | np.ndarray, d_A: float | np.nda
     9.021
     """
     th = _theta(theta)
-    ra = chord(problem, th, d_A).x_right
-    rb = chord(problem, th, d_B).x_right
-    return np.where(np.isnan(rb), np.inf, ra + x_AB - rb)
+    return gap(chord(problem, th, d_A).x_right, chord(problem, th, d_B).x_right, x_AB, "right")
 
 
 def clearance_B_prime(problem: Problem, theta: float | np.ndarray, d_A_prime: float | np.ndarray,
                       d_B_prime: float | np.ndarray, x_A_prime_B_prime: float) -> np.ndarray:
     """Horizontal gap (mm) between tip B' and the part; ``+inf`` where B' is above it."""
     th = _theta(theta)
-    la = chord(problem, th, d_A_prime).x_left
-    lb = chord(problem, th, d_B_prime).x_left
-    return np.where(np.isnan(lb), np.inf, lb - la - x_A_prime_B_prime)
+    return gap(chord(problem, th, d_A_prime).x_left, chord(problem, th, d_B_prime).x_left,
+               x_A_prime_B_prime, "left")
 
 
 def chord_end_rate(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray,
@@ -66,9 +77,7 @@ def chord_end_rate(problem: Problem, theta: float | np.ndarray, h: float | np.nd
     X, Z = V[rows, ee, 0], V[rows, ee, 1]
     xi = th + problem.psi[ee]
     hh = np.broadcast_to(np.asarray(h, dtype=float), th.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rate = -Z - X * np.cos(xi) / np.sin(xi) - (hh - Z) / np.sin(xi) ** 2
-    return np.where(e >= 0, rate, np.nan)
+    return np.where(e >= 0, _rate_on_edge(X, Z, xi, hh), np.nan)
 
 
 def clearance_rates(problem: Problem, theta: float | np.ndarray, d_A, d_A_prime, d_B, d_B_prime
@@ -92,8 +101,8 @@ def h_theta(problem: Problem, theta: float | np.ndarray, d_drive: float, edge: i
     V = rotated_vertices(problem, th)
     X, Z = V[:, edge, 0], V[:, edge, 1]
     xi = th + problem.psi[edge]
-    s2 = np.sin(xi) ** 2
-    return Z + s2 * (-Z - X * np.cos(xi) / np.sin(xi) - R)
+    # the rate is affine in h with slope -1/sin^2(xi): solve rate(h) = R
+    return Z + np.sin(xi) ** 2 * (_rate_on_edge(X, Z, xi, Z) - R)
 
 
 def gap_grid(problem: Problem, theta: np.ndarray, d_drive: np.ndarray, d_fix: np.ndarray,
@@ -110,17 +119,15 @@ def gap_grid(problem: Problem, theta: np.ndarray, d_drive: np.ndarray, d_fix: np
     hf = np.broadcast_to(d_fix[:, None], (N, T))
     cd, cf = _chord_from(problem, V, hd), _chord_from(problem, V, hf)
     if side == "right":
-        xd, xf = cd.x_right, cf.x_right
-        gap = np.where(np.isnan(xf), np.inf, xd + offset[:, None] - xf)
+        g = gap(cd.x_right, cf.x_right, offset[:, None], side)
     else:
-        xd, xf = cd.x_left, cf.x_left
-        gap = np.where(np.isnan(xf), np.inf, xf - xd - offset[:, None])
+        g = gap(cd.x_left, cf.x_left, offset[:, None], side)
     if not rates:
-        return gap
+        return g
     ed = cd.edge_right if side == "right" else cd.edge_left
     ef = cf.edge_right if side == "right" else cf.edge_left
     rd, rf = _rate(problem, V[0], theta, hd, ed), _rate(problem, V[0], theta, hf, ef)
-    return gap, (rd - rf) if side == "right" else (rf - rd)
+    return g, (rd - rf) if side == "right" else (rf - rd)
 
 
 def _rate(problem: Problem, V: np.ndarray, theta: np.ndarray, h: np.ndarray, e: np.ndarray
@@ -129,6 +136,4 @@ def _rate(problem: Problem, V: np.ndarray, theta: np.ndarray, h: np.ndarray, e: 
     X = np.take_along_axis(np.broadcast_to(V[..., 0], (h.shape[0],) + V.shape[:2]), ee[..., None], -1)[..., 0]
     Z = np.take_along_axis(np.broadcast_to(V[..., 1], (h.shape[0],) + V.shape[:2]), ee[..., None], -1)[..., 0]
     xi = theta[None, :] + problem.psi[ee]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rate = -Z - X * np.cos(xi) / np.sin(xi) - (h - Z) / np.sin(xi) ** 2
-    return np.where(e >= 0, rate, np.nan)
+    return np.where(e >= 0, _rate_on_edge(X, Z, xi, h), np.nan)

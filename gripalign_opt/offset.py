@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .accessibility import gap_grid
+from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
 from .geometry import chord_grid, com_position, vertex_functions
@@ -230,12 +230,7 @@ class _WindowEngine:
         js = np.rint(d / LATTICE_MM).astype(int)
         xd = self._x(side, c[:, 0].astype(int), js)
         xf = self._x(side, c[:, 1].astype(int), js)
-        with np.errstate(invalid="ignore"):
-            if side == "right":
-                gap = np.where(np.isnan(xf), np.inf, xd + c[:, 2:3] - xf)
-            else:
-                gap = np.where(np.isnan(xf), np.inf, xf - xd - c[:, 2:3])
-        return _first_contact(gap, self.theta)
+        return _first_contact(gap(xd, xf, c[:, 2:3], side), self.theta)
 
     def evaluate(self, rows: np.ndarray, js: np.ndarray):
         """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
