@@ -9,23 +9,34 @@ Units at every interface: millimetres and degrees.
 from .certificate import (Certificate, Condition, OffsetOutcome, certify, certify_many,
                           offset_response, offset_window)
 from .design import Contact, Design, example_design, example_designs, load_design
+from .compare import Comparison, CompareRow, compare
 from .errors import GripAlignError
+from .optimize import OptimizeResult, OptimizeStats, optimize_design
 from .problem import Friction, Problem, embedded_parts, load_problem
 from .sampler import SampleResult, SamplerStats, sample_designs
+from .tradeoffs import AlignabilityMap, ParetoFront, alignability_map, pareto_front
 
 __all__ = [
+    "AlignabilityMap",
     "Certificate",
+    "CompareRow",
+    "Comparison",
     "Condition",
     "Contact",
     "Design",
     "Friction",
     "GripAlignError",
     "OffsetOutcome",
+    "OptimizeResult",
+    "OptimizeStats",
+    "ParetoFront",
     "Problem",
     "SampleResult",
     "SamplerStats",
+    "alignability_map",
     "certify",
     "certify_many",
+    "compare",
     "embedded_parts",
     "example_design",
     "example_designs",
@@ -33,6 +44,8 @@ __all__ = [
     "load_problem",
     "offset_response",
     "offset_window",
+    "optimize_design",
+    "pareto_front",
     "sample_designs",
 ]
 

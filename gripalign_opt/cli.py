@@ -43,14 +43,34 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("design", help="compute jaw designs for a part")
     p.add_argument("part", nargs="?", default=DEFAULT_PART,
                    help=f"part file (.toml/.json) or embedded name (default {DEFAULT_PART})")
-    p.add_argument("--method", choices=("sample",), default="sample",
-                   help="sample: the paper's exhaustive sampler (default)")
-    p.add_argument("--k", type=int, default=10, help="sample points per edge (default 10)")
+    p.add_argument("--method", choices=("optimize", "sample", "both"), default="optimize",
+                   help="optimize: the robust NLP + closure LP (default); sample: the paper's "
+                        "exhaustive sampler; both: the optimised design and the sampler's best")
+    p.add_argument("--k", type=int, default=10,
+                   help="sample points per edge for the sampler (default 10)")
     p.add_argument("--top", type=int, default=10, help="designs shown in the table (default 10)")
     p.add_argument("--no-rank", action="store_true",
                    help="skip the offset windows (faster); rank by margin_mm")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.add_argument("-o", "--output", metavar="FILE", help="write all solutions to FILE (JSON)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("compare", help="the optimised design against the sampler's best at "
+                                       "several k, by one certificate")
+    p.add_argument("part", nargs="?", default=DEFAULT_PART,
+                   help=f"part file (.toml/.json) or embedded name (default {DEFAULT_PART})")
+    p.add_argument("--ks", type=int, nargs="+", default=[5, 10, 20, 40], metavar="K",
+                   help="sampler k values (default 5 10 20 40)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the comparison to FILE (JSON)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("map", help="alignability map: the best window for each theta_d")
+    p.add_argument("part", nargs="?", default=DEFAULT_PART,
+                   help=f"part file (.toml/.json) or embedded name (default {DEFAULT_PART})")
+    p.add_argument("--n", type=int, default=16, help="number of theta_d values (default 16)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    p.add_argument("-o", "--output", metavar="FILE", help="write the map to FILE (JSON)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("bench", help="benchmark the sampler (ratios measured in one run)")
@@ -189,7 +209,109 @@ def _design_row(rank: int, d) -> str:
             f"{h['d_B_prime']:7.2f}  {o['x_AB']:7.2f} {o['x_A_prime_B_prime']:7.2f}")
 
 
+def _print_design(design) -> None:
+    c = design.certificate
+    h, o = design.heights, design.offsets
+    print("  tip       height d [mm]   contact at theta_d (canonical frame, mm)")
+    names = {"A": "d_A", "A_prime": "d_A_prime", "B": "d_B", "B_prime": "d_B_prime"}
+    for role, t in design.tips.items():
+        print(f"  {role:<8}  {h[names[role]]:13.3f}   x = {t.x:8.3f}  z = {t.z:8.3f}  "
+              f"on e{t.edge}, w = {t.w:.3f}")
+    print(f"  jaw offsets: x_AB = {o['x_AB']:.3f} mm, x_A'B' = {o['x_A_prime_B_prime']:.3f} mm")
+    lo, hi = c.offset_window_mm
+    print(f"  offset window [{lo:+.3f}, {hi:+.3f}] mm (half-width {c.half_width_mm:.3f} mm), "
+          f"margin_mm {c.margin_mm:.3f}, closure_margin {c.closure_margin:.4f}; "
+          f"certified {'VALID' if c.valid else 'INVALID'}")
+
+
 def _cmd_design(args: argparse.Namespace) -> int:
+    if args.method == "sample":
+        return _cmd_sample(args)
+    from .optimize import optimize_design
+    from .problem import load_problem
+    from .sampler import sample_designs
+
+    if args.k < 1:
+        raise GripAlignError(f"--k: must be >= 1, got {args.k}")
+    problem = load_problem(args.part)
+    res = optimize_design(problem)
+    sres = None
+    if args.method == "both":
+        sres = sample_designs(problem, args.k, progress=False if args.no_progress else None)
+    if args.output and res.success:
+        out = res.design.to_dict() if sres is None else \
+            [res.design.to_dict()] + ([sres.best.to_dict()] if sres.best is not None else [])
+        with open(args.output, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=1)
+            fh.write("\n")
+    if args.json:
+        d = res.to_dict()
+        if sres is not None:
+            d["sampled_best"] = None if sres.best is None else sres.best.to_dict()
+        print(json.dumps(d, indent=1))
+        return 0 if res.success else 1
+    st = res.stats
+    if not res.success:
+        print(f"part {problem.name}: no design: {res.message}")
+        return 1
+    print(f"part {problem.name}: optimised design ({st.time_s:.2f} s: NLP {st.nlp_s:.2f} s over "
+          f"{st.starts} starts, {st.nlp_iterations} IPOPT iterations; closure LP "
+          f"{st.lp_s:.2f} s; certificate {st.certify_s:.2f} s)")
+    _print_design(res.design)
+    if sres is not None:
+        if sres.best is None:
+            print(f"sampler k = {args.k}: {sres.message}")
+        else:
+            print(f"sampler k = {args.k}, best of {len(sres.designs)} solutions "
+                  f"({sres.stats.time_s:.2f} s):")
+            _print_design(sres.best)
+            ratio = res.design.certificate.half_width_mm / sres.best.certificate.half_width_mm
+            print(f"  optimised / sampled half-width: x{ratio:.2f}")
+    if args.output:
+        print(f"  wrote {args.output}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare
+    from .problem import load_problem
+
+    problem = load_problem(args.part)
+    cmp_ = compare(problem, args.ks, progress=False if args.no_progress else None)
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as fh:
+            json.dump(cmp_.to_dict(), fh, indent=1)
+            fh.write("\n")
+    if args.json:
+        print(json.dumps(cmp_.to_dict(), indent=1))
+    else:
+        print(f"part {problem.name}: optimised against sampled (one certificate judges all)")
+        print(cmp_.table())
+    return 0 if cmp_.rows[0].design is not None else 1
+
+
+def _cmd_map(args: argparse.Namespace) -> int:
+    from .problem import load_problem
+    from .tradeoffs import alignability_map
+
+    problem = load_problem(args.part)
+    m = alignability_map(problem, n=args.n, progress=False if args.no_progress else None)
+    if args.output:
+        with open(args.output, "w", encoding="utf-8") as fh:
+            json.dump(m.to_dict(), fh, indent=1)
+            fh.write("\n")
+    if args.json:
+        print(json.dumps(m.to_dict(), indent=1))
+        return 0
+    print(f"part {problem.name}: best certified half-width per theta_d "
+          f"(theta_C = {m.theta_C_deg:.2f}°, theta_l = {m.theta_l_deg:.2f}°)")
+    print("  theta_d   half-width [mm]   limited by")
+    for a, w, why in zip(m.theta_d_deg, m.half_width_mm, m.limiting):
+        print(f"  {a:6.2f}°   {w:14.3f}   {why or '-'}")
+    return 0
+
+
+def _cmd_sample(args: argparse.Namespace) -> int:
     from .problem import load_problem
     from .sampler import sample_designs
 
@@ -239,7 +361,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"parts": _cmd_parts, "info": _cmd_info, "check": _cmd_check,
-             "design": _cmd_design, "bench": _cmd_bench}
+             "design": _cmd_design, "compare": _cmd_compare, "map": _cmd_map,
+             "bench": _cmd_bench}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -236,7 +236,8 @@ class _WindowEngine:
         """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
         p, th, fr = self.problem, self.theta, self.fr
         pc = self._pc.get(self.pair[rows], js, lambda i, d: _topple(
-            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr, table=self.up.shape[0] >= 4))
+            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr,
+            table=self.up.shape[0] >= 4 or i.size >= 8))
         bc = self._bc.get(self.bid[rows], js, lambda i, d: self._contacts("right", i, d))
         bpc = self._bpc.get(self.bpid[rows], js, lambda i, d: self._contacts("left", i, d))
         below = np.any(self.H0[rows] + (js * LATTICE_MM)[:, None] <= 0, axis=1)
@@ -258,12 +259,20 @@ class _WindowEngine:
             bad = np.full(N, -1)
             alive = np.flatnonzero(ok0)
             m = 1
+            # coarse steps a block at a time: one call for many offsets shares the work
+            block = 16 if N <= 4 else 1
             while alive.size and m * _COARSE <= jmax:
-                al = self.aligned(alive, np.full(alive.size, sign * m * _COARSE))
-                last[alive[al]] = m * _COARSE
-                bad[alive[~al]] = m * _COARSE
-                alive = alive[al]
-                m += 1
+                ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
+                rr = np.repeat(alive, ms.size)
+                al = self.aligned(rr, np.tile(sign * ms * _COARSE, alive.size))
+                al = al.reshape(alive.size, ms.size)
+                first_bad = np.where(al.all(axis=1), ms.size, np.argmin(al, axis=1))
+                last[alive] = np.where(first_bad > 0, ms[np.maximum(first_bad - 1, 0)],
+                                       last[alive] // _COARSE) * _COARSE
+                done = first_bad < ms.size
+                bad[alive[done]] = ms[first_bad[done]] * _COARSE
+                alive = alive[~done]
+                m = int(ms[-1]) + 1
             todo = np.flatnonzero(bad > 0)
             a, b = last.copy(), bad.copy()
             while todo.size:

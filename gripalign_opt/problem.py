@@ -18,7 +18,7 @@ import json
 import math
 import tomllib
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -319,6 +319,19 @@ class Problem:
         return Problem(self.name, self.vertices * s, self.com * s, self.theta_d, self.friction,
                        self.clearance * s, self.orientation_tolerance, self.direction,
                        self.frame, spec, dropped)
+
+    def with_theta_d(self, theta_d_deg: float) -> "Problem":
+        """The same part with another desired rotation ``theta_d_deg`` (degrees).
+
+        Raises
+        ------
+        GripAlignError
+            If the angle is not in (0, theta_l).
+        """
+        td = math.radians(_finite_number(theta_d_deg, "theta_d_deg"))
+        spec = dict(self.spec)
+        spec["theta_d_deg"] = float(theta_d_deg)
+        return replace(self, theta_d=td, spec=spec)
 
     def to_dict(self) -> dict[str, Any]:
         """The part-file fields (user frame), as JSON-ready data."""

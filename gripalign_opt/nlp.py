@@ -1,0 +1,548 @@
+"""Robust tip heights as a CasADi NLP (formulations/robust_design.md).
+
+Decision variables: the four tip heights ``d = (d_A, d_A', d_B, d_B')`` and the robust
+half-width ``s``.  The conditions of the model are imposed on shifted copies of the gripper,
+heights ``d + c_j s`` for ``c_j`` in ``COPIES``, over a theta grid, and ``s`` is maximised.
+
+Three non-smooth pieces are treated deliberately:
+
+* **Which edge A touches** changes with theta and with its height.  At each grid angle and
+  copy the feasible heights of A form intervals ("components") of consecutive visible edges;
+  the component that holds the current iterate is a *branch*, and inside it every condition is
+  linear in ``(d, s)``.  Branches are re-chosen at each outer iteration (a trust region keeps
+  the step inside the region where the chosen lines are exact).
+* **The rolling function** ``H_i^*`` is a maximum over friction values, cone edges and triangle
+  vertices of bounds affine in ``d_A'`` (``toppling.RollingTable``): "``d_A >= max``" is split
+  into one linear row per line that can be on the envelope in the trust region.
+* **The chord end at a height** is a minimum (right side) or maximum (left side) over the
+  supporting lines of the edges: replaced by a log-sum-exp with ``beta`` per mm, whose error is
+  at most ``ln(m) / beta`` and of known sign; margins larger than that make the rows that
+  matter conservative.
+
+Everything the NLP decides is judged afterwards by :func:`gripalign_opt.certify`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .geometry import com_position, rotated_vertices, vertex_functions
+from .problem import Problem
+from .toppling import pushing_slack, rolling_table
+
+__all__ = ["COPIES", "Branch", "HeightsNLP", "NLPSolution"]
+
+COPIES = np.linspace(-1.0, 1.0, 7)
+_BIG = 1.0e4
+
+
+@dataclass(frozen=True)
+class Branch:
+    """Contact edges at theta_d (0-based): A and B visible, B' invisible; A' is on e_n."""
+
+    e_A: int
+    e_B: int
+    e_B_prime: int
+
+
+@dataclass(frozen=True)
+class NLPSolution:
+    """One solve of :class:`HeightsNLP` (after its outer branch iterations)."""
+
+    success: bool
+    status: str
+    heights: np.ndarray          # (d_A, d_A', d_B, d_B') mm
+    s: float                     # robust half-width imposed on the copies, mm
+    iterations: int              # IPOPT iterations, summed over outer iterations
+    outer: int                   # outer (branch / trust-region) iterations
+    time_s: float
+
+
+def _lines(V: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """Supporting lines ``x = X0 + k h`` of the visible (right) or invisible (left) edges.
+
+    ``V`` (T, n, 2).  Other edges get a line far outside, which the soft min/max ignore.
+    """
+    a, b = V, np.roll(V, -1, axis=1)
+    dz = b[..., 1] - a[..., 1]
+    mask = dz > 1e-12 if side == "right" else dz < -1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(mask, (b[..., 0] - a[..., 0]) / dz, 0.0)
+    X0 = np.where(mask, a[..., 0] - k * a[..., 1], _BIG if side == "right" else -_BIG)
+    return X0, k
+
+
+def _edge_params(problem: Problem, theta: float, e: int) -> np.ndarray:
+    """Linear data of edge ``e`` at ``theta``: x(h) = X0 + k h, rate(h) = r0 + r1 h,
+    w(h) = w0 + w1 h (distance along the edge from its start), and its length."""
+    V = rotated_vertices(problem, theta)[0]
+    a, b = V[e], V[(e + 1) % problem.n]
+    dz = b[1] - a[1]
+    k = (b[0] - a[0]) / dz
+    xi = theta + problem.psi[e]
+    s2 = math.sin(xi) ** 2
+    # eq. 18 corrected (accessibility._rate_on_edge): -Z - X cot(xi) - (h - Z)/sin^2(xi)
+    r0 = -a[1] - a[0] * math.cos(xi) / math.sin(xi) + a[1] / s2
+    L = float(problem.lengths[e])
+    return np.array([a[0] - k * a[1], k, r0, -1.0 / s2, -L * a[1] / dz, L / dz, L])
+
+
+def _lse(v):
+    """log(sum(exp(v))), shifted by the max so that it never overflows; the shift cancels
+    in value and gradient, and unlike casadi.logsumexp it expands to SX."""
+    import casadi as cs
+    top = cs.mmax(v)
+    return top + cs.log(cs.sum1(cs.exp(v - top)))
+
+
+def _binding(c0: np.ndarray, c1: np.ndarray, width: float, n_s: int = 17) -> np.ndarray:
+    """Mask of the lines ``c0 + c1 u`` (last axis) that can be the maximum for some u in
+    [0, width].  A line that is the max somewhere in a sample interval of width du is
+    within (max slope - min slope) du of the max at a sample point, so the test keeps
+    every line of the envelope (and perhaps a few more)."""
+    u = np.linspace(0.0, width, n_s)
+    fin = np.isfinite(c0)
+    y = np.where(fin[..., None], c0[..., None] + c1[..., None] * u, -np.inf)
+    top = y.max(axis=-2, keepdims=True)
+    s_hi = np.where(fin, c1, -np.inf).max(-1)
+    s_lo = np.where(fin, c1, np.inf).min(-1)
+    spread = np.where(np.isfinite(s_hi - s_lo), s_hi - s_lo, 0.0)[..., None, None]
+    return np.any(y >= top - spread * (u[1] - u[0]) - 1e-9, axis=-1) & fin
+
+
+def _prune(rows: np.ndarray, a: float, b: float) -> np.ndarray:
+    """Drop rows ``TA h + TB h' + TC >= 0`` (TA in {1, 0, -1}) that never bind for h' in
+    [a, b]: per sign of TA the rest is a bound on h (or on h') by a line in h'; only lines on
+    the envelope over [a, b] can bind."""
+    keep = []
+    for sa in (1.0, -1.0, 0.0):
+        grp = rows[rows[:, 0] == sa]
+        if grp.size == 0:
+            continue
+        if sa == 0.0:
+            # TB h' + TC >= 0: constant rows that fail stay (infeasible); bounds on h' keep
+            # the tightest of each direction
+            const = grp[grp[:, 1] == 0]
+            if np.any(const[:, 2] < 0):
+                keep.append(const[np.argmin(const[:, 2])][None])
+            for sgn in (1.0, -1.0):
+                g = grp[np.sign(grp[:, 1]) == sgn]
+                if g.size:
+                    keep.append(g[np.argmax(-g[:, 2] / g[:, 1] * sgn)][None])
+            continue
+        # sa h >= -(TB h' + TC): lines c0 + c1 h' bounding h from below (sa = 1) or above
+        c0, c1 = -grp[:, 2] * sa, -grp[:, 1] * sa
+        sel = _binding(sa * (c0 + c1 * a), sa * c1, max(b - a, 1e-9))
+        keep.append(np.unique(grp[sel], axis=0))
+    return np.concatenate(keep) if keep else np.zeros((0, 3))
+
+
+class HeightsNLP:
+    """The robust-heights NLP of one problem, built once and re-solved (CasADi Opti, IPOPT).
+
+    Parameters
+    ----------
+    problem : Problem
+    n_theta : int
+        Grid angles for the toppling rows (0 ... theta_top) and for the gaps (0 ... theta_d).
+    beta : float
+        Sharpness of the soft min/max of the chord ends (1/mm).
+    margin_mm : float
+        Slack required of every height row on the grid (absorbs the grid's error).
+    rows : int
+        Toppling rows per (copy, angle); grown automatically.
+    """
+
+    def __init__(self, problem: Problem, *, n_theta: int = 29, beta: float = 200.0,
+                 margin_mm: float = 0.02, rows: int = 10, trust_mm: float = 3.0):
+        self.problem = problem
+        self.beta, self.margin, self.trust = float(beta), float(margin_mm), float(trust_mm)
+        p = problem
+        td, tol = p.theta_d, p.orientation_tolerance
+        self.theta_top = min(td + tol, p.theta_C - math.radians(0.05))
+        self.th_T = np.linspace(0.0, self.theta_top, n_theta)
+        self.fr = p.friction.grid()
+        self.table = rolling_table(p, self.th_T, self.fr)
+        self.VT = rotated_vertices(p, self.th_T)
+        # gaps: nominal on (0, theta_d); the copies up to theta_d - tol; contact by theta_f
+        # the copies must not touch a fixturing tip before theta_d - tol: that angle is a
+        # grid point, and the grid is denser toward theta_d where the gaps close
+        n1 = max(int(round(n_theta * (td - tol) / td)), 4)
+        th_F = np.concatenate([np.linspace(0.0, td - tol, n1),
+                               np.linspace(td - tol, td, max(n_theta - n1, 4))[1:-1]])
+        self.th_F = th_F
+        self.copy_F = th_F <= td - tol + 1e-12
+        self.theta_f = min(td + tol, self.theta_top)
+        self.push = self._pushing_interval()
+        self.rows = int(rows)
+        self._memo: dict = {}
+        self._build()
+
+    # ----------------------------------------------------------------- constants
+    def _pushing_interval(self) -> tuple[float, float]:
+        """Heights of A' for which the pushing phase succeeds: one interval (lo, hi), mm."""
+        p = self.problem
+        top = float(p.vertices[-1, 1])
+        h = np.linspace(0.0, top, 2001)[1:-1]
+        ok = np.asarray(pushing_slack(p, h, self.fr)) > 0
+        if not ok.any():
+            return (math.nan, math.nan)
+        # the largest run of good heights; its ends are refined by bisection
+        idx = np.flatnonzero(ok)
+        runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+        run = max(runs, key=len)
+        lo, hi = h[run[0]], h[run[-1]]
+
+        def edge(a: float, b: float) -> float:  # a good, b bad
+            for _ in range(40):
+                m = 0.5 * (a + b)
+                if float(pushing_slack(p, m, self.fr)) > 0:
+                    a = m
+                else:
+                    b = m
+            return a
+        lo = edge(lo, h[run[0] - 1]) if run[0] > 0 else lo
+        hi = edge(hi, h[run[-1] + 1]) if run[-1] < h.size - 1 else hi
+        return (float(lo), float(hi))
+
+    # ----------------------------------------------------------------- the Opti
+    def _build(self) -> None:
+        import casadi as cs
+
+        p, m = self.problem, self.margin
+        J, R = COPIES.size, self.rows
+        opti = cs.Opti()
+        d = opti.variable(4)
+        s = opti.variable()
+        self._d, self._s = d, s
+        TA = opti.parameter(J * R)
+        TB = opti.parameter(J * R)
+        TC = opti.parameter(J * R)
+        PA, PB, PBp = (opti.parameter(7) for _ in range(3))
+        x0 = opti.parameter(4)
+        s0 = opti.parameter()
+        self._par = {"TA": TA, "TB": TB, "TC": TC, "A": PA, "B": PB, "Bp": PBp, "x0": x0, "s0": s0}
+        td = p.theta_d
+        cvec = cs.DM(COPIES)
+
+        dA, dAp, dB, dBp = d[0], d[1], d[2], d[3]
+        # --- toppling rows (branch data): TA h + TB h' + TC >= 0 on every copy and angle
+        hA = cs.kron(dA + cvec * s, cs.DM.ones(R))
+        hAp = cs.kron(dAp + cvec * s, cs.DM.ones(R))
+        cons = [TA * hA + TB * hAp + TC]          # every entry must be >= 0
+        # --- A' stays on e_n and the COM stays right of A' (theta_T); theta < theta_C by grid
+        Vn = vertex_functions(p, self.th_T)[:, -1]
+        t = com_position(p, self.th_T)[:, 0]
+        cot = np.cos(p.omega + self.th_T) / np.sin(p.omega + self.th_T)
+        pos = cot > 0
+        for c in (COPIES[0], COPIES[-1]):
+            h = dAp + c * s
+            cons.append(cs.DM(Vn) - h - m)
+            if pos.any():
+                cons.append(cs.DM(t[pos]) - h * cs.DM(cot[pos]) - m)
+        # --- pushing phase, tips above the table
+        lo, hi = self.push
+        if math.isfinite(lo):
+            cons += [dAp - s - lo - m, hi - m - dAp - s]
+        else:
+            cons.append(-1.0 - s)   # infeasible: no A' height pushes without tipping
+        cons += [d - s - m, s]
+        # --- contacts at theta_d: clearance epsilon on the branch edges (and on e_n)
+        eps = p.clearance
+        PAp = _edge_params(p, td, p.n - 1)
+        for par, h in ((PA, dA), (PB, dB), (PBp, dBp)):
+            w = par[4] + par[5] * h
+            cons += [w - eps - m, par[6] - eps - m - w]
+        wAp = PAp[4] + PAp[5] * dAp
+        cons += [wAp - eps - m, PAp[6] - eps - m - wAp]
+        x_AB = (PB[0] + PB[1] * dB) - (PA[0] + PA[1] * dA)
+        x_ApBp = (PBp[0] + PBp[1] * dBp) - (PAp[0] + PAp[1] * dAp)
+        # closing rates at theta_d (the paper's derivative test at the final angle)
+        cons.append(-m - (PA[2] + PA[3] * dA) + (PB[2] + PB[3] * dB))
+        cons.append(-m - (PBp[2] + PBp[3] * dBp) + (PAp[2] + PAp[3] * dAp))
+        # --- gaps while turning: soft chord ends
+        b = self.beta
+        VF = rotated_vertices(p, self.th_F)
+        XR, KR = _lines(VF, "right")
+        XL, KL = _lines(VF, "left")
+        nR = np.maximum((XR < _BIG / 2).sum(1), 1)
+        nL = np.maximum((XL > -_BIG / 2).sum(1), 1)
+        a_n = rotated_vertices(p, self.th_F)[:, -1]      # v_n; e_n runs v_n -> P = origin
+        kn = a_n[:, 0] / a_n[:, 1]                        # x = kn h on e_n
+
+        def smin(X0, K, h):   # <= min_i (X0_i + K_i h), error <= ln(m)/beta
+            return -_lse(-b * (cs.DM(X0) + cs.DM(K) * h)) / b
+
+        def smax(X0, K, h):   # >= max
+            return _lse(b * (cs.DM(X0) + cs.DM(K) * h)) / b
+
+        gB_rows, gBp_rows = [], []
+        for jc, c in enumerate(COPIES):
+            for g in range(self.th_F.size):
+                if c != 0 and not self.copy_F[g]:
+                    continue
+                hA_, hB_ = dA + c * s, dB + c * s
+                hAp_, hBp_ = dAp + c * s, dBp + c * s
+                need = m * (td - self.th_F[g])
+                if c != 0:
+                    need = need + max(math.log(nR[g]), math.log(nL[g])) / b
+                gB = smin(XR[g], KR[g], hA_) + x_AB - smin(XR[g], KR[g], hB_)
+                gBp = smax(XL[g], KL[g], hBp_) - kn[g] * hAp_ - x_ApBp
+                gB_rows.append(gB - need)
+                gBp_rows.append(gBp - need)
+        cons += gB_rows + gBp_rows
+        # the shifted copies meet a fixturing tip by theta_f (within the tolerance)
+        Vf = rotated_vertices(p, self.theta_f)
+        XRf, KRf = _lines(Vf, "right")
+        XLf, KLf = _lines(Vf, "left")
+        vn_f = Vf[0, -1]
+        errR = math.log(max((XRf < _BIG / 2).sum(), 1)) / b
+        for c in COPIES:
+            hA_, hB_ = dA + c * s, dB + c * s
+            hAp_, hBp_ = dAp + c * s, dBp + c * s
+            gB_hi = smin(XRf[0], KRf[0], hA_) + errR + x_AB - smin(XRf[0], KRf[0], hB_)
+            gBp_hi = (smax(XLf[0], KLf[0], hBp_) - vn_f[0] / vn_f[1] * hAp_ - x_ApBp)
+            both = cs.vertcat(gB_hi, gBp_hi)
+            cons.append(-m + _lse(-b * both) / b - math.log(2) / b)
+        # --- trust region around the branch point
+        n_model = sum(int(c.numel()) for c in cons)
+        cons += [self.trust - d[0:2] + x0[0:2], self.trust + d[0:2] - x0[0:2],
+                 s0 + self.trust - s]
+        g = cs.vertcat(*cons)
+        opti.subject_to(g >= 0)
+        opti.minimize(-s)
+        opti.solver("ipopt", {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                              "ipopt.max_iter": 100, "ipopt.tol": 1e-8,
+                              "ipopt.acceptable_tol": 1e-6})
+        self._opti = opti
+        # one solver Function, expanded to SX once; the solves below only call it
+        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0]
+        self._fun = opti.to_function("robust_heights", args, [d, s])
+        # the model's rows (without the trust region), >= 0 where the design is feasible
+        self._rows = cs.Function("rows", args, [g[:n_model]]).expand()
+        self._maps: dict[int, Any] = {}
+
+    # ----------------------------------------------------------------- branch data
+    def _topple_rows(self, h: np.ndarray, hp_lo: float, hp_hi: float,
+                     hp: np.ndarray) -> np.ndarray:
+        """Rows (TA, TB, TC) for each copy and angle from the component holding ``h``.
+
+        ``h``, ``hp`` (J,) heights of A and A' of the copies at the branch point; the A'
+        height may move within [hp_lo, hp_hi] (the trust region), so only lines on the
+        envelope there are kept.  The rows of all angles of one copy are pruned to those
+        that can bind for d_A' in the trust region.  Returns (3, J, R) and the rows needed.
+        """
+        m = self.margin
+        J, G, R = COPIES.size, self.th_T.size, self.rows
+        out = np.zeros((3, J, R))
+        out[2] = 1.0                                            # padding: 1 >= 0
+        key = (tuple(np.round(h, 9)), round(hp_lo, 9), round(hp_hi, 9), tuple(np.round(hp, 9)),
+               R)
+        hit = self._memo.get(key)
+        if hit is not None:
+            return hit
+        per_copy: list[list[tuple[float, float, float]]] = [[] for _ in range(J)]
+        need = 0
+        L = self._lines_in(hp_lo, hp_hi)
+        for g in range(G):
+            V = self.VT[g]
+            zlo, zhi = V[:, 1], np.roll(V[:, 1], -1)
+            vis = np.flatnonzero(zhi - zlo > 1e-12)
+            vis = vis[np.argsort(zlo[vis])]                     # the right chain, bottom up
+            for j in range(J):
+                lines = [L[g, e, False] for e in vis]
+                lo_v = np.array([-np.inf if L is None else
+                                 (np.max(L[0] + L[1] * hp[j]) if L[0].size else -np.inf)
+                                 for L in lines])
+                bad = np.array([L is None for L in lines])
+                lo_v[bad] = np.inf
+                # which edge holds h (or the nearest)
+                k = int(np.searchsorted(zhi[vis], h[j]))
+                k = min(max(k, 0), vis.size - 1)
+                # components: edge q is entered from below iff lo_q <= zlo_q
+                feas = lo_v < zhi[vis]
+                if not feas[k]:
+                    cand = np.flatnonzero(feas)
+                    if cand.size:
+                        k = int(cand[np.argmin(np.abs(cand - k))])
+                b = k
+                # extend the branch across a vertex only where the iterate sits on it: an
+                # extension adds rows on d_A' (the next edge must be feasible from its
+                # bottom), which should not bind while h is free inside one edge
+                near = 1e-4
+                while (b > 0 and lo_v[b] <= zlo[vis[b]] and lo_v[b - 1] < zhi[vis[b - 1]]
+                       and h[j] <= zlo[vis[b]] + near):
+                    b -= 1
+                t = k
+                while (t + 1 < vis.size and lo_v[t + 1] <= zlo[vis[t + 1]]
+                       and h[j] >= zhi[vis[t]] - near):
+                    t += 1
+                rows = []
+                Lb = lines[b]
+                if Lb is None:
+                    rows.append((0.0, 0.0, -1.0))
+                else:
+                    for c0, c1 in zip(*Lb):
+                        rows.append((1.0, -c1, -c0 - m))        # h >= c0 + c1 h' + m
+                rows.append((1.0, 0.0, -zlo[vis[b]] - m))       # on the part at the bottom
+                for q in range(b + 1, t + 1):
+                    Lq = lines[q]
+                    if Lq is None:
+                        rows.append((0.0, 0.0, -1.0))
+                        continue
+                    for c0, c1 in zip(*Lq):                     # whole edge q feasible
+                        rows.append((0.0, -c1, zlo[vis[q]] - c0 - m))
+                top = zhi[vis[t]]
+                if t == vis.size - 1:
+                    top = min(top, float(V[:, 1].max()))
+                rows.append((-1.0, 0.0, top - m))               # (16) / top of the component
+                for q in range(b, t + 1):
+                    Hq = L[g, vis[q], True]
+                    if Hq is not None:
+                        for c0, c1 in zip(*Hq):                 # below the upper bound
+                            rows.append((-1.0, c1, c0 - m))
+                per_copy[j].extend(rows)
+        for j in range(J):
+            rows = _prune(np.array(per_copy[j]), hp_lo, hp_hi)
+            need = max(need, len(rows))
+            if len(rows) <= R:
+                out[:, j, :len(rows)] = rows.T
+        if len(self._memo) > 256:
+            self._memo.clear()
+        self._memo[key] = (out, need)
+        return out, need
+
+    def _lines_in(self, a: float, b: float) -> dict[tuple[int, int, bool], Any]:
+        """Lines of the worst-case rolling bounds that can be extreme for d_A' in [a, b],
+        per (angle, edge, upper): ``(c0, c1)`` arrays, or ``None`` where the lower bound is
+        infinite (a pole of eq. 9 inside the friction box)."""
+        from .toppling import rolling_bounds
+        tab, G, E = self.table, self.th_T.size, self.problem.n
+        out: dict[tuple[int, int, bool], Any] = {}
+        for upper, rag in ((False, tab.lo), (True, tab.hi)):
+            K = max(1, int(rag.count.max()))
+            c0 = np.full((G, E, K), -np.inf)
+            c1 = np.zeros((G, E, K))
+            for g in range(G):
+                if tab.direct[g]:
+                    continue
+                jj = tab.idx[g]
+                for e in range(E):
+                    r = jj * rag.E + e
+                    n = rag.count[r]
+                    sl = slice(rag.start[r], rag.start[r] + n)
+                    sg = -1.0 if upper else 1.0
+                    c0[g, e, :n] = sg * (rag.c0[sl] + rag.c1[sl] * a)
+                    c1[g, e, :n] = sg * rag.c1[sl]
+            sel = _binding(c0, c1, max(b - a, 1e-9))
+            k0, k1 = np.where(sel, c0, -np.inf), c1
+            sg = -1.0 if upper else 1.0
+            for g in range(G):
+                for e in range(E):
+                    if tab.direct[g]:
+                        # the sign pattern changes with d_A': the chord of the convex max
+                        # over [a, b] bounds it from above there
+                        rb = rolling_bounds(self.problem, self.th_T[[g, g]], np.array([a, b]),
+                                            self.fr, edge=np.array([e, e]))
+                        v = rb.hi[:, 0] if upper else rb.lo[:, 0]
+                        if not np.all(np.isfinite(v)):
+                            out[g, e, upper] = (np.zeros(0), np.zeros(0)) if upper else None
+                            continue
+                        sl_ = (v[1] - v[0]) / (b - a) if b > a else 0.0
+                        out[g, e, upper] = (np.array([v[0] - sl_ * a]), np.array([sl_]))
+                        continue
+                    if not upper and tab.bad[tab.idx[g], e]:
+                        out[g, e, upper] = None
+                        continue
+                    keep = np.isfinite(k0[g, e])
+                    q1 = sg * k1[g, e][keep]
+                    out[g, e, upper] = (sg * k0[g, e][keep] - q1 * a, q1)
+        return out
+
+    def _rows_at(self, x: np.ndarray, s: float) -> tuple[np.ndarray, int]:
+        """Toppling rows at the branch point (x, s); grows the NLP when more are needed."""
+        span = self.trust + s + self.trust
+        args = (x[0] + COPIES * s, x[1] - span, x[1] + span, x[1] + COPIES * s)
+        rows, need = self._topple_rows(*args)
+        if need > self.rows:
+            self.rows = need + 2
+            self._build()
+            rows, need = self._topple_rows(*args)
+        return rows, need
+
+    def rows_hold(self, X: np.ndarray, s: float, branch: Branch, *, tol: float = 1e-7
+                  ) -> np.ndarray:
+        """Whether the model's rows hold for each column of ``X`` (4, N) at half-width ``s``.
+
+        The toppling branch data are taken at the first column (the rows of A and A' do not
+        depend on the fixturing heights).
+        """
+        return self.worst_row(X, s, branch) >= -tol
+
+    def worst_row(self, X: np.ndarray, s: float, branch: Branch) -> np.ndarray:
+        """The smallest row value (mm-like; negative = violated) for each column of X."""
+        p = self.problem
+        X = np.asarray(X, dtype=float)
+        rows, need = self._rows_at(X[:, 0], s)
+        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
+        N = X.shape[1]
+        f = self._maps.get(N)
+        if f is None:
+            f = self._maps[N] = self._rows.map(N)
+        # inputs of the unmapped size are broadcast over the N columns by casadi
+        g = np.array(f(X, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, X, s))
+        return np.where(need <= self.rows, g.min(axis=0), -np.inf)
+
+    # ----------------------------------------------------------------- solve
+    def solve(self, x_start: np.ndarray, branch: Branch, *, s_start: float = 0.0,
+              max_outer: int = 8) -> NLPSolution:
+        """Maximise the robust half-width from ``x_start`` = (d_A, d_A', d_B, d_B') (mm).
+
+        The branch (contact edges at theta_d) stays fixed; the toppling branches and the
+        trust region are updated until they no longer change.
+        """
+        import time
+        t0 = time.perf_counter()
+        p = self.problem
+        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
+        x = np.asarray(x_start, dtype=float).copy()
+        s = float(s_start)
+        iters, status, ok = 0, "not started", False
+        best: tuple[np.ndarray, float] | None = None
+        outer = 0
+        prev = None
+        for outer in range(1, max_outer + 1):
+            rows, need = self._rows_at(x, s)
+            # the branch data did not change and the last step stayed inside the trust
+            # region: the last solution is the solution
+            if prev is not None and np.array_equal(rows, prev[0]) and prev[1]:
+                break
+            out = self._fun(x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(),
+                            *pars, x, s)
+            st = self._fun.stats()
+            iters += int(st.get("iter_count", 0))
+            status = str(st.get("return_status", "unknown"))
+            if not st.get("success", False):
+                break
+            xn = np.array(out[0]).reshape(-1)
+            sn = float(out[1])
+            ok = True
+            best = (xn, sn)
+            inside = (np.max(np.abs(xn[:2] - x[:2])) < self.trust - 1e-6
+                      and sn < s + self.trust - 1e-6)
+            prev = (rows, inside)
+            x, s = xn, sn
+        if best is None:
+            return NLPSolution(False, status, np.asarray(x_start, float), 0.0, iters, outer,
+                               time.perf_counter() - t0)
+        return NLPSolution(ok, status, best[0], best[1], iters, outer, time.perf_counter() - t0)
+
+
+def nlp_info(nlp: HeightsNLP) -> dict[str, Any]:
+    """Sizes of the NLP (for statistics)."""
+    return {"theta_grid": int(nlp.th_T.size), "copies": int(COPIES.size), "rows": nlp.rows,
+            "beta_per_mm": nlp.beta, "margin_mm": nlp.margin}

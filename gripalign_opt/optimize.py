@@ -1,0 +1,421 @@
+"""Robust jaw design: the NLP for the tip heights, the LP for the closure margin, the judge.
+
+``optimize_design`` (formulations/robust_design.md):
+
+1. **Starts.**  A coarse scan of toppling pairs (d_A, d_A') on the NLP's theta grid picks,
+   for each visible edge that A may touch at theta_d, the pair with the largest toppling
+   margin; each is combined with every fixturing branch (B on a visible edge, B' on an
+   invisible edge) for which the closure LP finds form closure somewhere on the edges.
+2. **NLP** (:class:`nlp.HeightsNLP`, IPOPT) from each start: maximise the robust half-width.
+3. **LP** (:class:`lp.PositionClosureLP`, Clarabel): keeping the other heights, move B and
+   B' within the ranges where the NLP's rows still hold at the half-width found (less
+   ``window_slack_mm``) so as to maximise the form-closure margin.
+4. **Judge.**  ``certify`` the result; if it fails (grid or smoothing error), refine the NLP
+   (finer grid, larger margin) and solve again; a design that fails is never returned.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .certificate import Certificate, certify
+from .design import Design
+from .errors import GripAlignError
+from .geometry import rotated_vertices
+from .lp import PositionClosureLP, closure_data
+from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
+from .problem import Problem
+from .toppling import pushing_slack, toppling_slacks_grid
+
+__all__ = ["OptimizeResult", "OptimizeStats", "optimize_design"]
+
+
+@dataclass(frozen=True)
+class OptimizeStats:
+    """Where the time went and what the solvers did."""
+
+    time_s: float
+    build_s: float
+    nlp_s: float
+    lp_s: float
+    certify_s: float
+    starts: int
+    nlp_iterations: int
+    outer_iterations: int
+    nlp_statuses: tuple[str, ...]
+    lp_status: str
+    refinements: int
+    theta_grid: int
+    copies: int
+    margin_mm: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True, eq=False)
+class OptimizeResult:
+    """Outcome of :func:`optimize_design`.
+
+    ``design`` is certified (``design.certificate.valid``) whenever ``success``; otherwise
+    it is ``None`` and ``message`` says why in terms of the part.  ``s_nlp_mm`` is the
+    half-width the NLP imposed on its grid; the certified figures are in ``certificate``.
+    """
+
+    success: bool
+    status: str
+    message: str
+    design: Design | None
+    s_nlp_mm: float
+    stats: OptimizeStats
+    candidates: tuple[Design, ...] = field(default=(), repr=False)
+    branch: Branch | None = None
+    nlp_solution: NLPSolution | None = field(default=None, repr=False)
+
+    @property
+    def certificate(self) -> Certificate | None:
+        return None if self.design is None else self.design.certificate
+
+    @property
+    def offset_window_mm(self) -> tuple[float, float] | None:
+        c = self.certificate
+        return None if c is None else c.offset_window_mm
+
+    @property
+    def half_width_mm(self) -> float:
+        c = self.certificate
+        return 0.0 if c is None else c.half_width_mm
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"success": self.success, "status": self.status, "message": self.message,
+                "s_nlp_mm": self.s_nlp_mm, "stats": self.stats.to_dict(),
+                "design": None if self.design is None else self.design.to_dict()}
+
+
+# ----------------------------------------------------------------------------- cache
+_NLPS: dict[tuple, HeightsNLP] = {}
+
+
+def _nlp_for(problem: Problem, n_theta: int, margin: float) -> tuple[HeightsNLP, float]:
+    key = (id(problem), n_theta, margin)
+    nlp = _NLPS.get(key)
+    if nlp is not None and nlp.problem is problem:
+        return nlp, 0.0
+    t0 = time.perf_counter()
+    if len(_NLPS) > 16:
+        _NLPS.clear()
+    nlp = _NLPS[key] = HeightsNLP(problem, n_theta=n_theta, margin_mm=margin)
+    return nlp, time.perf_counter() - t0
+
+
+_LP: PositionClosureLP | None = None
+
+
+def _lp() -> PositionClosureLP:
+    global _LP
+    if _LP is None:
+        _LP = PositionClosureLP()
+    return _LP
+
+
+# ----------------------------------------------------------------------------- helpers
+def _edges_at_theta_d(problem: Problem) -> tuple[list[int], list[int]]:
+    """Visible and invisible edges at theta_d that are longer than 2 epsilon."""
+    V = rotated_vertices(problem, problem.theta_d)[0]
+    dz = np.roll(V[:, 1], -1) - V[:, 1]
+    long_ = problem.lengths > 2 * problem.clearance
+    vis = [e for e in range(problem.n) if dz[e] > 1e-9 and long_[e]]
+    inv = [e for e in range(problem.n - 1) if dz[e] < -1e-9 and long_[e]]
+    return vis, inv
+
+
+def _height_range(problem: Problem, e: int) -> tuple[float, float]:
+    """Heights (mm) of the points of edge ``e`` at theta_d at least epsilon from its ends."""
+    P = _edge_params(problem, problem.theta_d, e)
+    eps = problem.clearance
+    h1, h2 = (eps - P[4]) / P[5], (P[6] - eps - P[4]) / P[5]
+    return (min(h1, h2), max(h1, h2))
+
+
+def _toppling_starts(problem: Problem, nlp: HeightsNLP, vis: list[int]
+                     ) -> tuple[dict[int, tuple[float, float]], str]:
+    """Best toppling pair (d_A, d_A') per edge of A at theta_d, from a coarse scan."""
+    lo, hi = nlp.push
+    if not math.isfinite(lo):
+        return {}, "no height of A' pushes the part without tipping it over v2"
+    hA_e = {e: _height_range(problem, e) for e in vis}
+    ap_lo, ap_hi = _height_range(problem, problem.n - 1)
+    ap_lo, ap_hi = max(ap_lo, lo), min(ap_hi, hi)
+    if ap_hi <= ap_lo:
+        return {}, "no height of A' on e_n both clears its vertices and pushes without tipping"
+    hp = np.linspace(ap_lo, ap_hi, 41)[1:-1]
+    starts: dict[int, tuple[float, float]] = {}
+    best_fail = -np.inf
+    th = nlp.th_T
+    for e, (a, b) in hA_e.items():
+        h = np.linspace(a, b, 32)[1:-1]
+        HA, HP = np.meshgrid(h, hp, indexing="ij")
+        tr = toppling_slacks_grid(problem, th, HA.ravel(), HP.ravel(), table=True)
+        sAp = rotated_vertices(problem, th)[:, -1, 1][None, :] - HP.ravel()[:, None]
+        marg = np.minimum(np.minimum(tr["s15"], tr["s16"]), sAp).min(axis=1)
+        marg = np.minimum(marg, np.asarray(pushing_slack(problem, HP.ravel())))
+        k = int(np.argmax(marg))
+        best_fail = max(best_fail, float(marg[k]))
+        if marg[k] > 0:
+            starts[e] = (float(HA.ravel()[k]), float(HP.ravel()[k]))
+    why = "" if starts else ("no pair of toppling-tip heights keeps the part rolling about P "
+                             "from 0 to theta_d (conditions (15)-(16) fail on every pair "
+                             "scanned)")
+    return starts, why
+
+
+def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> float:
+    """The closure LP's value with B and B' anywhere on their edges (clearance kept)."""
+    d = Design.from_heights(problem, x[0], x[1], x[0], x[1])  # A and A' points only
+    edges = {"A": br.e_A, "A_prime": problem.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
+    pts = {r: np.array([d.tips[r].x, d.tips[r].z]) for r in ("A", "A_prime")}
+    N, tau, tb = closure_data(problem, edges, pts)
+    eps = problem.clearance
+    L = problem.lengths
+    wr = np.array([[eps, L[br.e_B] - eps], [eps, L[br.e_B_prime] - eps]])
+    res = _lp().solve(N, tau, tb, wr)
+    return res.margin if res.success else -1.0
+
+
+def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 13
+                   ) -> tuple[np.ndarray, float]:
+    """The best (d_B, d_B') on a coarse grid for the nominal design (s = 0): the point with
+    the largest smallest row, and that row's value (>= 0: the NLP's rows all hold)."""
+    a, b = _height_range(nlp.problem, br.e_B)
+    c, d = _height_range(nlp.problem, br.e_B_prime)
+    HB, HBp = np.meshgrid(np.linspace(a, b, n + 2)[1:-1], np.linspace(c, d, n + 2)[1:-1],
+                          indexing="ij")
+    X = np.vstack([np.full(HB.size, x[0]), np.full(HB.size, x[1]), HB.ravel(), HBp.ravel()])
+    w = nlp.worst_row(X, 0.0, br)
+    k = int(np.argmax(w))
+    return X[:, k].copy(), float(w[k])
+
+
+def _fixture_ranges(nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
+                    ) -> np.ndarray:
+    """Ranges (2, 2) of d_B and d_B' where the NLP's rows hold at half-width ``s``."""
+    out = np.zeros((2, 2))
+    for j, idx, e in ((0, 2, br.e_B), (1, 3, br.e_B_prime)):
+        a, b = _height_range(nlp.problem, e)
+        h = np.linspace(a, b, 401)
+        X = np.repeat(x[:, None], h.size, axis=1)
+        X[idx] = h
+        ok = nlp.rows_hold(X, s, br)
+        k = int(np.argmin(np.abs(h - x[idx])))
+        if not ok[k]:
+            out[j] = (x[idx], x[idx])
+            continue
+        lo = k
+        while lo > 0 and ok[lo - 1]:
+            lo -= 1
+        hi = k
+        while hi < h.size - 1 and ok[hi + 1]:
+            hi += 1
+        out[j] = (h[lo], h[hi])
+    return out
+
+
+def _with_best_closure(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float,
+                       br: Branch) -> tuple[np.ndarray, str, float]:
+    """Move B, B' within their ranges to the closure LP's optimum."""
+    rng = _fixture_ranges(nlp, x, s, br)
+    PB, PBp = (_edge_params(problem, problem.theta_d, e) for e in (br.e_B, br.e_B_prime))
+    w_of = lambda P, h: P[4] + P[5] * h  # noqa: E731
+    h_of = lambda P, w: (w - P[4]) / P[5]  # noqa: E731
+    wr = np.array([sorted((w_of(PB, rng[0, 0]), w_of(PB, rng[0, 1]))),
+                   sorted((w_of(PBp, rng[1, 0]), w_of(PBp, rng[1, 1])))])
+    d = Design.from_heights(problem, *x)
+    edges = {"A": br.e_A, "A_prime": problem.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
+    pts = {r: np.array([d.tips[r].x, d.tips[r].z]) for r in ("A", "A_prime")}
+    N, tau, tb = closure_data(problem, edges, pts)
+    res = _lp().solve(N, tau, tb, wr)
+    if not res.success or not res.margin > 0:
+        return x, res.status, res.solve_time
+    xn = x.copy()
+    xn[2], xn[3] = h_of(PB, res.w_B), h_of(PBp, res.w_B_prime)
+    # the two ranges were found one tip at a time: step back toward x until both hold
+    for t in (1.0, 0.75, 0.5, 0.25, 0.0):
+        xt = x + t * (xn - x)
+        if nlp.rows_hold(xt[:, None], s, br)[0]:
+            return xt, res.status, res.solve_time
+    return x, res.status, res.solve_time
+
+
+def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
+                  ) -> Design | None:
+    """The closure-maximising design at half-width ``s`` (uncertified), or None."""
+    xx, _, _ = _with_best_closure(problem, nlp, x, s, br)
+    try:
+        return Design.from_heights(problem, *xx, method="optimize")
+    except GripAlignError:
+        return None
+
+
+# ----------------------------------------------------------------------------- main
+def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
+                    window_slack_mm: float = 0.005, max_refine: int = 2,
+                    keep_candidates: bool = False) -> OptimizeResult:
+    """The robustness-maximising jaw design (widest certified offset window).
+
+    Parameters
+    ----------
+    problem : Problem
+    n_theta : int
+        Angles of the NLP's theta grid (refinements double it).
+    margin_mm : float
+        Slack the NLP demands of every row on its grid (mm); refinements double it.
+    window_slack_mm : float
+        Half-width (mm) the closure LP may give up to widen the fixturing ranges.
+    max_refine : int
+        Re-solves with a finer grid when a solution fails the certificate.
+    keep_candidates : bool
+        Also return every certified candidate (one per branch), e.g. for a Pareto plot.
+
+    Returns
+    -------
+    OptimizeResult
+        ``success`` with a certified design, or a message saying why no design was found.
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem, optimize_design
+    >>> res = optimize_design(load_problem("fig11"))
+    >>> res.success, res.design.certificate.valid, res.half_width_mm > 1.4
+    (True, True, True)
+    """
+    if not isinstance(problem, Problem):
+        raise GripAlignError("problem: expected a Problem (see load_problem)")
+    if not (isinstance(n_theta, int) and n_theta >= 9):
+        raise GripAlignError(f"n_theta: must be an integer >= 9, got {n_theta!r}")
+    if not margin_mm > 0:
+        raise GripAlignError(f"margin_mm: must be > 0, got {margin_mm!r}")
+    t_start = time.perf_counter()
+    timers = {"build": 0.0, "nlp": 0.0, "lp": 0.0, "certify": 0.0}
+    statuses: list[str] = []
+    iters = outer = 0
+    lp_status = "not run"
+
+    def fail(status: str, message: str, n_starts: int = 0, refinements: int = 0):
+        st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
+                           timers["lp"], timers["certify"], n_starts, iters, outer,
+                           tuple(statuses), lp_status, refinements, n_theta, COPIES.size,
+                           margin_mm)
+        return OptimizeResult(False, status, message, None, 0.0, st)
+
+    if problem.theta_d >= problem.theta_C:
+        return fail("infeasible", "theta_d is not below theta_C: with mu_s = 0 inside the "
+                    "friction bounds the part falls away from A before theta_d (theta_E = "
+                    "theta_C)")
+    vis, inv = _edges_at_theta_d(problem)
+    if not inv:
+        return fail("infeasible", "no edge other than e_n faces left at theta_d: B' has "
+                    "nowhere to go")
+
+    best: tuple[tuple, Design, NLPSolution, Branch] | None = None
+    refine = 0
+    candidates: list[Design] = []
+    n_starts = 0
+    why = ""
+    nt, mg = n_theta, margin_mm
+    for refine in range(max_refine + 1):
+        nlp, tb = _nlp_for(problem, nt, mg)
+        timers["build"] += tb
+        starts, why = _toppling_starts(problem, nlp, vis)
+        if not starts:
+            return fail("infeasible", why)
+        sols: list[tuple[NLPSolution, Branch]] = []
+        closure_seen = False
+        ready: list[tuple[np.ndarray, Branch]] = []
+        deferred: list[tuple[float, np.ndarray, Branch]] = []
+        for eA, (hA, hAp) in starts.items():
+            for eB, eBp in itertools.product(vis, inv):
+                br = Branch(eA, eB, eBp)
+                x0 = np.array([hA, hAp, np.mean(_height_range(problem, eB)),
+                               np.mean(_height_range(problem, eBp))])
+                t0 = time.perf_counter()
+                cl = _closure_possible(problem, x0, br)
+                timers["lp"] += time.perf_counter() - t0
+                if not cl > 1e-9:
+                    continue
+                closure_seen = True
+                # a feasible nominal start on a coarse grid of the fixturing heights, if
+                # any: IPOPT converges fast from it; branches with none are tried last
+                t0 = time.perf_counter()
+                x0, worst = _fixture_start(nlp, x0, br)
+                timers["nlp"] += time.perf_counter() - t0
+                if worst >= 0:
+                    ready.append((x0, br))
+                else:
+                    deferred.append((worst, x0, br))
+        deferred.sort(key=lambda t: -t[0])
+        for group in (ready, [(x, b) for _, x, b in deferred]):
+            for x0, br in group:
+                n_starts += 1
+                t0 = time.perf_counter()
+                sol = nlp.solve(x0, br)
+                timers["nlp"] += time.perf_counter() - t0
+                iters += sol.iterations
+                outer += sol.outer
+                statuses.append(sol.status)
+                if sol.success:
+                    sols.append((sol, br))
+            if sols:
+                break
+        if not closure_seen:
+            return fail("infeasible", "no choice of fixturing edges gives form closure with the "
+                        "toppling tips", n_starts, refine)
+        if not sols:
+            why = ("the NLP found no design that topples the part and meets both fixturing "
+                   "tips within the orientation tolerance, from any start")
+            nt, mg = 2 * nt - 1, 2 * mg
+            continue
+        sols.sort(key=lambda t: -t[0].s)
+        for sol, br in sols if keep_candidates else sols[:3]:
+            s_eff = max(sol.s - window_slack_mm, 0.0)
+            t0 = time.perf_counter()
+            x, lp_status, _ = _with_best_closure(problem, nlp, sol.heights, s_eff, br)
+            timers["lp"] += time.perf_counter() - t0
+            # the LP's design first; the NLP's own point if the LP's fails the judge
+            for xx in (x, sol.heights):
+                try:
+                    dsg = Design.from_heights(problem, *xx, method="optimize")
+                except GripAlignError:
+                    continue
+                t0 = time.perf_counter()
+                c = certify(problem, dsg)
+                timers["certify"] += time.perf_counter() - t0
+                if not c.valid:
+                    continue
+                key = (c.half_width_mm, c.margin_mm, c.closure_margin)
+                dc = dsg.with_certificate(c)
+                candidates.append(dc)
+                if best is None or key > best[0]:
+                    best = (key, dc, sol, br)
+                break
+            # the next NLP solution can only win if its half-width could beat the best
+            if not keep_candidates and best is not None:
+                nxt = [q for q, _ in sols if q.s < sol.s]
+                if not nxt or nxt[0].s + 0.01 < best[0][0]:
+                    break
+        if best is not None:
+            break
+        why = "every NLP solution failed the exact certificate, even after refining the grid"
+        nt, mg = 2 * nt - 1, 2 * mg
+    if best is None:
+        return fail("failed", why, n_starts, max_refine)
+    st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
+                       timers["lp"], timers["certify"], n_starts, iters, outer,
+                       tuple(statuses), lp_status, refine, nt, COPIES.size, mg)
+    return OptimizeResult(True, "optimal", "", best[1], best[2].s, st,
+                          tuple(candidates) if keep_candidates else (), best[3], best[2])
