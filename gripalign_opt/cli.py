@@ -55,6 +55,9 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmark the sampler (ratios measured in one run)")
     p.add_argument("--quick", action="store_true", help="a short run (small k)")
+
+    from .cli_viz import add_parsers as add_viz_parsers  # plot, export
+    add_viz_parsers(sub)
     return ap
 
 
@@ -240,6 +243,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 _COMMANDS = {"parts": _cmd_parts, "info": _cmd_info, "check": _cmd_check,
              "design": _cmd_design, "bench": _cmd_bench}
+
+from .cli_viz import COMMANDS as _VIZ_COMMANDS  # noqa: E402  (plot, export)
+
+_COMMANDS.update(_VIZ_COMMANDS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
