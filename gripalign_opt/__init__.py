@@ -12,6 +12,8 @@ from .design import Contact, Design, example_design, example_designs, load_desig
 from .errors import GripAlignError
 from .problem import Friction, Problem, embedded_parts, load_problem
 from .sampler import SampleResult, SamplerStats, sample_designs
+from . import plots  # figures; matplotlib is imported only when one is drawn
+from .export import export_jaws
 
 __all__ = [
     "Certificate",
@@ -27,12 +29,14 @@ __all__ = [
     "certify",
     "certify_many",
     "embedded_parts",
+    "export_jaws",
     "example_design",
     "example_designs",
     "load_design",
     "load_problem",
     "offset_response",
     "offset_window",
+    "plots",
     "sample_designs",
 ]
 

@@ -130,7 +130,9 @@ def plot_functions(problem: Problem, *, d_A_prime: float | None = None, n_theta:
     Axes
         Lines with gids ``"R"``, ``"V1"`` ... ``"Vn"`` and ``"H<i>*"`` (edges visible
         somewhere on the range; worst case over the friction bounds, the paper's left cone
-        edge, :func:`toppling.rolling_function`; NaN where e_i is invisible).  x in degrees,
+        edge, :func:`toppling.rolling_function`; NaN where e_i is invisible or where an
+        upper bound on the tip height lies below H_i*, so that no height of A rolls the
+        part on e_i, as past θ_C).  x in degrees,
         y in mm; θ_C, θ_d and θ_l are marked.
     """
     ax = _new_ax(ax)
@@ -141,6 +143,10 @@ def plot_functions(problem: Problem, *, d_A_prime: float | None = None, n_theta:
     V = vertex_functions(problem, th)
     R = com_position(problem, th)[:, 1]
     H = rolling_function(problem, th, dAp)
+    # past theta_C (mu_s = 0 in the bounds) an upper bound overtakes H_i*: no height rolls
+    # the part, and a lower bound alone would mislead
+    rb = rolling_bounds(problem, th, dAp, cone="left")
+    H = np.where(rb.lo < rb.hi, H, np.nan)
     top = float(np.nanmax(V))
     colors = [f"C{i % 10}" for i in range(problem.n)]
     ax.plot(deg, R, color="black", lw=2.2, label="R(θ)  COM height", gid="R")
@@ -436,13 +442,15 @@ def plot_design_pair(problem: Problem, design: Design, *, fig: "Figure | None" =
 
 
 # ---------------------------------------------------------------- feasible region
-def feasible_region(problem: Problem, *, n: int = 70, d_A_prime_max: float | None = None,
-                    d_A_max: float | None = None, resolution_deg: float | None = None
-                    ) -> dict[str, np.ndarray]:
+def feasible_region(problem: Problem, *, n: int = 70, d_A_prime: Any = None, d_A: Any = None,
+                    resolution_deg: float | None = None) -> dict[str, np.ndarray]:
     """The toppling pairs (d_A', d_A) that pass every pair condition of the certificate.
 
     Brute force on an ``n x n`` grid: the pushing phase, θ_d < θ_T, θ_d < θ_E, (15),
     (16) and A' on e_n, with the certificate's functions, grid and friction values.
+    By default d_A' runs over (0, min V_n) (A' must stay on e_n) and d_A over
+    (0, max V) (A must not pass over the part); ``d_A_prime`` / ``d_A`` (mm, 1-D) give
+    the grid axes instead.
 
     Returns
     -------
@@ -457,13 +465,13 @@ def feasible_region(problem: Problem, *, n: int = 70, d_A_prime_max: float | Non
     res = DEFAULT_RESOLUTION_DEG if resolution_deg is None else float(resolution_deg)
     th = theta_grid(problem.theta_d, res)
     V = vertex_functions(problem, th)
-    ap_max = float(V[:, -1].min()) if d_A_prime_max is None else float(d_A_prime_max)
-    a_max = float(V.max()) if d_A_max is None else float(d_A_max)
     n = int(n)
     if n < 2:
         raise GripAlignError(f"n: need at least 2 grid points, got {n}")
-    ap = np.linspace(ap_max / n, ap_max * (1 - 0.5 / n), n)
-    a = np.linspace(a_max / n, a_max * (1 - 0.5 / n), n)
+    ap_max, a_max = float(V[:, -1].min()), float(V.max())
+    ap = np.linspace(ap_max / n, ap_max * (1 - 0.5 / n), n) if d_A_prime is None \
+        else _as_1d(d_A_prime, "d_A_prime")
+    a = np.linspace(a_max / n, a_max * (1 - 0.5 / n), n) if d_A is None else _as_1d(d_A, "d_A")
     AP, A = np.meshgrid(ap, a)
     pc = _pair_conditions(problem, A.ravel(), AP.ravel(), th, problem.friction.grid())
     ok = np.ones(A.size, dtype=bool)
