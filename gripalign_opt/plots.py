@@ -370,10 +370,12 @@ def plot_design(problem: Problem, design: Design, *, theta_deg: float | None = N
     ax.add_patch(Polygon(V, closed=True, fc="#dfe9f5", ec="#1f3b5c", lw=1.6, gid="part"))
     # edge labels outside the part
     ev = np.roll(V, -1, axis=0) - V
+    tip_pts = np.array([t for t in tips.values() if np.isfinite(t[0])])
     for i in range(problem.n):
-        mid = V[i] + 0.5 * ev[i]
         out = np.array([ev[i, 1], -ev[i, 0]]) / problem.lengths[i]
-        q = mid + 0.045 * span * out
+        # the label goes where along the edge it is farthest from the tips' own labels
+        cand = [V[i] + f * ev[i] + 0.045 * span * out for f in (0.5, 0.3, 0.7)]
+        q = max(cand, key=lambda c: min(np.hypot(*(tip_pts - c).T).min(), 0.12 * span))
         ax.text(q[0], q[1], f"e{i + 1}", ha="center", va="center", fontsize=9, color="#1f3b5c")
     ax.text(0.0, -0.025 * span, "P", ha="center", va="center", fontsize=9)
     ax.plot(*com, marker="o", ms=8, mfc="white", mec="black", ls="none", gid="com",
@@ -424,7 +426,8 @@ def plot_design(problem: Problem, design: Design, *, theta_deg: float | None = N
     deg = math.degrees(th)
     ax.set_title(f"{problem.name}, {design.method}: θ = {deg:.1f}°"
                  + (" (θ_d)" if abs(th - problem.theta_d) < 1e-9 else ""), fontsize=10)
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.9)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, fontsize=7,
+              frameon=False)
     return ax
 
 
