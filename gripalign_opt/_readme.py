@@ -116,7 +116,8 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
     save(plots.plot_toppling(problem, design).figure, FIGURES[0])
     save(plots.plot_design_pair(problem, design), FIGURES[1])
     res = sample_designs(problem, 5, progress=False)
-    save(plots.plot_feasible_region(problem, sample=res, optimum=res.best, n=grid).figure,
+    save(plots.plot_feasible_region(problem, sample=res, optimum=res.best,
+                                    optimum_label="best sampled design", n=grid).figure,
          FIGURES[2])
     return paths
 

@@ -34,6 +34,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="functions: height of A' for the rolling functions (mm)")
     p.add_argument("--k", type=int, metavar="K",
                    help="region: overlay the sampler's points at K per edge")
+    p.add_argument("--no-rank", action="store_true",
+                   help="region: skip the sampler's offset windows (faster, no window colours)")
     p.add_argument("--grid", type=int, default=70, metavar="N",
                    help="region: grid points per axis (default 70)")
 
@@ -105,9 +107,9 @@ def cmd_plot(args: argparse.Namespace) -> int:
         if args.k is not None:
             from .sampler import sample_designs
 
-            sample = sample_designs(problem, args.k, rank=False, progress=False)
+            sample = sample_designs(problem, args.k, rank=not args.no_rank, progress=False)
         fig = plots.plot_feasible_region(problem, sample=sample, optimum=design,
-                                         n=args.grid).figure
+                                         optimum_label="design", n=args.grid).figure
     plots.save_figure(fig, args.output)
     plt.close(fig)
     print(f"wrote {args.kind} figure to {args.output}")

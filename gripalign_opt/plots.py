@@ -92,17 +92,34 @@ def save_figure(fig: "Figure", path: str, *, dpi: int = 150) -> None:
 def _mark_angles(ax: "Axes", marks: Sequence[tuple[str, float]], xmax: float) -> None:
     """Vertical lines at named angles (deg) with labels staggered so they never overlap."""
     ls = {"θ_d": "-", "θ_C": "--", "θ_l": ":"}
-    last_x, level = -np.inf, 0
+    # one text row per mark: labels of nearby lines can never collide
+    level = 0
     for name, x in sorted(marks, key=lambda m: m[1]):
         if not 0 <= x <= xmax * 1.0001:
             continue
         ax.axvline(x, color="0.25", lw=1.0, ls=ls.get(name, "-."), gid=f"mark:{name}")
-        level = level + 1 if x - last_x < 0.08 * xmax else 0
-        last_x = x
-        right = x > 0.85 * xmax  # near the right edge the label goes left of its line
+        right = x > 0.75 * xmax  # near the right edge the label goes left of its line
         ax.text(x, 0.98 - 0.07 * level, f" {name} = {x:.1f}° " if right else f" {name} = {x:.1f}°",
-                transform=ax.get_xaxis_transform(), ha="right" if right else "left", va="top", fontsize=8, color="0.15",
+                transform=ax.get_xaxis_transform(), ha="right" if right else "left", va="top",
+                fontsize=8, color="0.15",
                 bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
+        level += 1
+
+
+def _end_labels(ax: "Axes", x: float, ys: Sequence[float], names: Sequence[str],
+                min_gap: float) -> None:
+    """Labels at the right end of curves; names of curves that end close together share one."""
+    order = np.argsort(ys)
+    groups: list[list[int]] = []
+    for k in order:
+        if groups and ys[k] - ys[groups[-1][-1]] < min_gap:
+            groups[-1].append(k)
+        else:
+            groups.append([k])
+    for g in groups:
+        y = float(np.mean([ys[k] for k in g]))
+        ax.text(x, y, " " + ", ".join(names[k] for k in sorted(g)), fontsize=8, color="0.35",
+                va="center", ha="left", clip_on=False)
 
 
 # ---------------------------------------------------------------- Fig. 6 analogue
@@ -245,10 +262,9 @@ def plot_toppling(problem: Problem, design_or_heights: Design | Mapping[str, flo
     for i in range(problem.n):
         ax.plot(deg, V[:, i], color="0.55", lw=0.9, gid=f"V{i + 1}",
                 label="vertex functions V_i" if i == 0 else None)
-        j = int(np.nanargmax(V[:, i])) if np.any(V[:, i] > 0) else -1
-        if j >= 0 and V[-1, i] > 0.02 * top:
-            ax.text(deg[-1], V[-1, i], f" V{i + 1}", fontsize=8, color="0.35", va="center",
-                    ha="left", clip_on=False)
+    shown = [i for i in range(problem.n) if V[-1, i] > 0.02 * top]
+    _end_labels(ax, float(deg[-1]), [float(V[-1, i]) for i in shown],
+                [f"V{i + 1}" for i in shown], 0.035 * top)
     for i in range(problem.n):
         lo, hi = lower[:, i], upper[:, i]
         if np.all(np.isnan(lo)):
@@ -498,9 +514,23 @@ def _pair_of(x: Any) -> tuple[float, float]:
     return float(a[0]), float(a[1])
 
 
+def _best_half_widths(designs: Sequence[Design], pairs: np.ndarray) -> np.ndarray:
+    """Per (d_A', d_A) row of ``pairs``, the largest certified half-width among the designs
+    that use it (NaN where none has a window)."""
+    best = np.full(len(pairs), np.nan)
+    for d in designs:
+        c = d.certificate
+        if c is None or c.offset_window_mm is None:
+            continue
+        k = np.flatnonzero(np.all(pairs == np.array(_pair_of(d)), axis=1))
+        if k.size:
+            best[k[0]] = np.fmax(best[k[0]], c.half_width_mm)
+    return best
+
+
 def plot_feasible_region(problem: Problem, *, sample: "SampleResult | None" = None,
-                         optimum: Any = None, n: int = 70, region: Mapping | None = None,
-                         ax: "Axes | None" = None) -> "Axes":
+                         optimum: Any = None, optimum_label: str = "optimum", n: int = 70,
+                         region: Mapping | None = None, ax: "Axes | None" = None) -> "Axes":
     """The toppling pairs that work, in the (d_A', d_A) plane, shaded by their margin.
 
     Parameters
@@ -508,9 +538,12 @@ def plot_feasible_region(problem: Problem, *, sample: "SampleResult | None" = No
     problem : Problem
     sample : SampleResult, optional
         The sampler's run: its candidate pairs (grey dots, from
-        :func:`sampler.sample_points` at the run's k) and the pairs of its solutions (black).
+        :func:`sampler.sample_points` at the run's k) and the pairs of its solutions
+        (circles), filled by the best offset-window half-width of the solutions on each
+        pair when the run was ranked (the window needs the fixturing tips, so it exists
+        only where a whole design does).
     optimum : Design, mapping or (d_A', d_A), optional
-        Marked with a star.
+        Marked with a star, labelled ``optimum_label``.
     n : int
         Grid points per axis (:func:`feasible_region`).
     region : mapping, optional
@@ -522,12 +555,12 @@ def plot_feasible_region(problem: Problem, *, sample: "SampleResult | None" = No
     Axes
         The image (gid ``"region"``) is shaded by ``margin_mm`` of the pair conditions
         (the offset window needs fixturing tips too, so it is not a property of the pair);
-        grey where no condition fails is impossible.  Points: gids ``"sample:candidates"``,
-        ``"sample:solutions"``, ``"optimum"``.
+        grey where some condition fails.  Points: gids ``"sample:candidates"``,
+        ``"sample:solutions"``, ``"sample:half_width"`` (a scatter), ``"optimum"``.
     """
     import matplotlib.pyplot as plt
 
-    ax = _new_ax(ax, (7.0, 6.0))
+    ax = _new_ax(ax, (8.5, 6.0))
     reg = feasible_region(problem, n=n) if region is None else region
     ap, a, m = reg["d_A_prime"], reg["d_A"], reg["margin_mm"]
     dx, dy = ap[1] - ap[0], a[1] - a[0]
@@ -548,10 +581,16 @@ def plot_feasible_region(problem: Problem, *, sample: "SampleResult | None" = No
         sol = np.unique(np.array([_pair_of(d) for d in sample.designs]).reshape(-1, 2), axis=0)
         ax.plot(sol[:, 0], sol[:, 1], ls="none", marker="o", ms=5, mfc="none", mec="black",
                 mew=1.2, gid="sample:solutions", label="pairs of the sampler's solutions")
+        best = _best_half_widths(sample.designs, sol)
+        if np.any(np.isfinite(best)):
+            sc = ax.scatter(sol[:, 0], sol[:, 1], c=best, cmap="autumn_r", s=22, zorder=3,
+                            edgecolors="black", linewidths=0.6, gid="sample:half_width")
+            plt.colorbar(sc, ax=ax, label="best offset-window half-width of the\n"
+                                          "sampler's designs on the pair (mm)")
     if optimum is not None:
         p = _pair_of(optimum)
-        ax.plot(*p, ls="none", marker="*", ms=16, mfc="red", mec="black", gid="optimum",
-                label=f"optimum ({p[0]:.2f}, {p[1]:.2f}) mm")
+        ax.plot(*p, ls="none", marker="*", ms=17, mfc="deepskyblue", mec="black", gid="optimum",
+                label=f"{optimum_label} ({p[0]:.2f}, {p[1]:.2f}) mm")
     ax.set_xlim(ext[0], ext[1])
     ax.set_ylim(ext[2], ext[3])
     ax.set_xlabel("d_A' : height of the pushing tip A' (mm)")

@@ -242,6 +242,23 @@ def test_region_shows_the_sampler_points(fig11):
     pairs = {(d.heights["d_A_prime"], d.heights["d_A"]) for d in res.designs}
     got = set(zip(g["sample:solutions"].get_xdata(), g["sample:solutions"].get_ydata()))
     assert got == pairs
+    assert "sample:half_width" not in g  # unranked: no windows to show
+
+
+def test_region_colours_pairs_by_the_best_window(fig11):
+    from gripalign_opt import sample_designs
+
+    res = sample_designs(fig11, 3, rank=True, progress=False)
+    best = {}
+    for d in res.designs:
+        key = (d.heights["d_A_prime"], d.heights["d_A"])
+        best[key] = max(best.get(key, 0.0), d.certificate.half_width_mm)
+    ax = plots.plot_feasible_region(fig11, sample=res, region=plots.feasible_region(fig11, n=6))
+    sc = plots.lines_by_gid(ax)["sample:half_width"]
+    got = {tuple(xy): v for xy, v in zip(sc.get_offsets(), sc.get_array())}
+    assert got.keys() == best.keys()
+    for k, v in best.items():
+        assert abs(got[k] - v) < 1e-12
 
 
 # ---------------------------------------------------------------- data-driven
