@@ -188,6 +188,11 @@ def plot_functions(problem: Problem, *, d_A_prime: float | None = None, n_theta:
 
 
 # ---------------------------------------------------------------- Fig. 9 analogue
+def _same_problem(problem: Problem, design: Design) -> None:
+    if design.problem is not problem and design.problem.to_dict() != problem.to_dict():
+        raise GripAlignError("design: its problem differs from the one given")
+
+
 def _heights(design_or_heights: Design | Mapping[str, float]) -> tuple[float, float]:
     if isinstance(design_or_heights, Design):
         h = design_or_heights.heights
@@ -250,6 +255,8 @@ def plot_toppling(problem: Problem, design_or_heights: Design | Mapping[str, flo
         ``"d_A"`` over [0, θ_d], red where (15) or (16) fails
         (:func:`toppling.toppling_slacks`), gid ``"d_A:fail"``.
     """
+    if isinstance(design_or_heights, Design):
+        _same_problem(problem, design_or_heights)
     ax = _new_ax(ax)
     dA, dAp = _heights(design_or_heights)
     td = problem.theta_d
@@ -346,12 +353,14 @@ def plot_design(problem: Problem, design: Design, *, theta_deg: float | None = N
     Returns
     -------
     Axes
-        Equal-aspect axes in mm (canonical frame, P at the origin).  gids: ``"part"``
+        Equal-aspect axes in mm (canonical frame, P at the origin; for a clockwise task
+        that is the mirror image of the user's part).  gids: ``"part"``
         (polygon), ``"tip:<role>"`` (markers), ``"com"``, ``"cone:<role>"``, ``"jaw:right"``,
         ``"jaw:left"``.
     """
     from matplotlib.patches import Polygon, Rectangle
 
+    _same_problem(problem, design)
     ax = _new_ax(ax, (6.0, 6.0))
     th = problem.theta_d if theta_deg is None else math.radians(float(theta_deg))
     if not -1e-12 <= th < problem.theta_l:

@@ -333,5 +333,14 @@ def test_cli_plot_errors(tmp_path, capsys):
         assert main(args) == 2
         err = capsys.readouterr().err
         assert what in err and err.count("\n") == 1
-    # a part file works for the part-only kinds
+    # a part file works for the part-only kinds, a design file for all of them
     assert main(["plot", "functions", "lever", "-o", str(tmp_path / "f.png")]) == 0
+    dj = tmp_path / "d.json"
+    assert main(["check", "--example", "fig12", "--no-window", "-o", str(dj)]) == 0
+    assert main(["plot", "design", str(dj), "-o", str(tmp_path / "d.png")]) == 0
+    assert (tmp_path / "d.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_design_of_another_problem_is_refused(fig12):
+    with pytest.raises(GripAlignError, match="problem differs"):
+        plots.plot_design(load_problem("lever"), fig12)
