@@ -15,6 +15,8 @@ from .optimize import OptimizeResult, OptimizeStats, optimize_design
 from .problem import Friction, Problem, embedded_parts, load_problem
 from .sampler import SampleResult, SamplerStats, sample_designs
 from .tradeoffs import AlignabilityMap, ParetoFront, alignability_map, pareto_front
+from . import plots  # figures; matplotlib is imported only when one is drawn
+from .export import export_jaws
 
 __all__ = [
     "AlignabilityMap",
@@ -38,6 +40,7 @@ __all__ = [
     "certify_many",
     "compare",
     "embedded_parts",
+    "export_jaws",
     "example_design",
     "example_designs",
     "load_design",
@@ -46,6 +49,7 @@ __all__ = [
     "offset_window",
     "optimize_design",
     "pareto_front",
+    "plots",
     "sample_designs",
 ]
 
