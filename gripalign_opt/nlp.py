@@ -42,11 +42,16 @@ _BIG = 1.0e4
 
 @dataclass(frozen=True)
 class Branch:
-    """Contact edges at theta_d (0-based): A and B visible, B' invisible; A' is on e_n."""
+    """Contact edges at theta_d (0-based): A and B visible, B' invisible; A' is on e_n.
+
+    ``sigma`` is the common sign of the signed minors of the wrench matrix in form closure
+    with these edges (``closure.signed_minors``).
+    """
 
     e_A: int
     e_B: int
     e_B_prime: int
+    sigma: int = 1
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,8 @@ def _lines(V: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
 
 def _edge_params(problem: Problem, theta: float, e: int) -> np.ndarray:
     """Linear data of edge ``e`` at ``theta``: x(h) = X0 + k h, rate(h) = r0 + r1 h,
-    w(h) = w0 + w1 h (distance along the edge from its start), and its length."""
+    w(h) = w0 + w1 h (distance along the edge from its start), its length and its inward
+    unit normal (nx, nz)."""
     V = rotated_vertices(problem, theta)[0]
     a, b = V[e], V[(e + 1) % problem.n]
     dz = b[1] - a[1]
@@ -88,7 +94,14 @@ def _edge_params(problem: Problem, theta: float, e: int) -> np.ndarray:
     # eq. 18 corrected (accessibility._rate_on_edge): -Z - X cot(xi) - (h - Z)/sin^2(xi)
     r0 = -a[1] - a[0] * math.cos(xi) / math.sin(xi) + a[1] / s2
     L = float(problem.lengths[e])
-    return np.array([a[0] - k * a[1], k, r0, -1.0 / s2, -L * a[1] / dz, L / dz, L])
+    ex, ez = (b[0] - a[0]) / L, (b[1] - a[1]) / L
+    return np.array([a[0] - k * a[1], k, r0, -1.0 / s2, -L * a[1] / dz, L / dz, L, -ez, ex])
+
+
+def _det3(c1, c2, c3):
+    """det[c1 c2 c3] of three 3-vectors (columns)."""
+    return (c1[0] * (c2[1] * c3[2] - c3[1] * c2[2]) - c2[0] * (c1[1] * c3[2] - c3[1] * c1[2])
+            + c3[0] * (c1[1] * c2[2] - c2[1] * c1[2]))
 
 
 def _lse(v):
@@ -99,19 +112,49 @@ def _lse(v):
     return top + cs.log(cs.sum1(cs.exp(v - top)))
 
 
-def _binding(c0: np.ndarray, c1: np.ndarray, width: float, n_s: int = 17) -> np.ndarray:
-    """Mask of the lines ``c0 + c1 u`` (last axis) that can be the maximum for some u in
-    [0, width].  A line that is the max somewhere in a sample interval of width du is
-    within (max slope - min slope) du of the max at a sample point, so the test keeps
-    every line of the envelope (and perhaps a few more)."""
-    u = np.linspace(0.0, width, n_s)
-    fin = np.isfinite(c0)
-    y = np.where(fin[..., None], c0[..., None] + c1[..., None] * u, -np.inf)
-    top = y.max(axis=-2, keepdims=True)
-    s_hi = np.where(fin, c1, -np.inf).max(-1)
-    s_lo = np.where(fin, c1, np.inf).min(-1)
-    spread = np.where(np.isfinite(s_hi - s_lo), s_hi - s_lo, 0.0)[..., None, None]
-    return np.any(y >= top - spread * (u[1] - u[0]) - 1e-9, axis=-1) & fin
+def _binding(c0: np.ndarray, c1: np.ndarray, width: float) -> np.ndarray:
+    """Mask of the lines ``c0 + c1 u`` (last axis) that are the maximum for some u in
+    [0, width]: the upper envelope, by the convex-hull sweep over slopes (exact up to
+    1e-12 in the breakpoints).  Non-finite ``c0`` marks an absent line."""
+    c0 = np.asarray(c0, dtype=float)
+    c1 = np.asarray(c1, dtype=float)
+    out = np.zeros(c0.shape, dtype=bool)
+    flat0 = c0.reshape(-1, c0.shape[-1])
+    flat1 = c1.reshape(-1, c1.shape[-1])
+    res = out.reshape(-1, c0.shape[-1])
+    for r in range(flat0.shape[0]):
+        idx = np.flatnonzero(np.isfinite(flat0[r]))
+        if idx.size == 0:
+            continue
+        a0, a1 = flat0[r, idx], flat1[r, idx]
+        # the lines at both ends of the interval are on the envelope; between them, the
+        # hull of the lines sorted by slope (equal slopes: the highest only)
+        order = np.lexsort((-a0, a1))
+        hull: list[int] = []
+        last_slope = None
+        for k in order:
+            if last_slope is not None and a1[k] == last_slope:
+                continue
+            last_slope = a1[k]
+            while len(hull) >= 2:
+                i, j = hull[-2], hull[-1]
+                # j is useless if k overtakes i no later than j does
+                x_ij = (a0[i] - a0[j]) / (a1[j] - a1[i])
+                x_ik = (a0[i] - a0[k]) / (a1[k] - a1[i])
+                if x_ik <= x_ij + 1e-12:
+                    hull.pop()
+                else:
+                    break
+            hull.append(int(k))
+        # breakpoints of the hull; keep the pieces that meet [0, width]
+        h = np.array(hull)
+        if h.size > 1:
+            xs = (a0[h[:-1]] - a0[h[1:]]) / (a1[h[1:]] - a1[h[:-1]])
+            lo = np.concatenate([[-np.inf], xs])
+            hi = np.concatenate([xs, [np.inf]])
+            h = h[(hi >= -1e-12) & (lo <= width + 1e-12)]
+        res[r, idx[h]] = True
+    return out
 
 
 def _prune(rows: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -158,9 +201,11 @@ class HeightsNLP:
     """
 
     def __init__(self, problem: Problem, *, n_theta: int = 29, beta: float = 200.0,
-                 margin_mm: float = 0.02, rows: int = 10, trust_mm: float = 3.0):
+                 margin_mm: float = 0.02, rows: int = 10, trust_mm: float = 3.0,
+                 closure_floor: float = 0.002):
         self.problem = problem
         self.beta, self.margin, self.trust = float(beta), float(margin_mm), float(trust_mm)
+        self.closure_floor = float(closure_floor)
         p = problem
         td, tol = p.theta_d, p.orientation_tolerance
         self.theta_top = min(td + tol, p.theta_C - math.radians(0.05))
@@ -222,7 +267,8 @@ class HeightsNLP:
         TA = opti.parameter(J * R)
         TB = opti.parameter(J * R)
         TC = opti.parameter(J * R)
-        PA, PB, PBp = (opti.parameter(7) for _ in range(3))
+        PA, PB, PBp = (opti.parameter(9) for _ in range(3))
+        sigma = opti.parameter()
         x0 = opti.parameter(4)
         s0 = opti.parameter()
         self._par = {"TA": TA, "TB": TB, "TC": TC, "A": PA, "B": PB, "Bp": PBp, "x0": x0, "s0": s0}
@@ -261,6 +307,19 @@ class HeightsNLP:
         cons += [wAp - eps - m, PAp[6] - eps - m - wAp]
         x_AB = (PB[0] + PB[1] * dB) - (PA[0] + PA[1] * dA)
         x_ApBp = (PBp[0] + PBp[1] * dBp) - (PAp[0] + PAp[1] * dAp)
+        # form closure at theta_d: the signed minors keep the sign sigma of the branch and
+        # the balancing forces stay at least `closure_floor` of their sum
+        cth, sth = math.cos(td), math.sin(td)
+        com = (cth * p.com[0] - sth * p.com[1], sth * p.com[0] + cth * p.com[1])
+        cols = []
+        for par, h in ((PA, dA), (PAp, dAp), (PB, dB), (PBp, dBp)):
+            px, nx, nz = par[0] + par[1] * h, par[7], par[8]
+            cols.append(cs.vertcat(nx, nz, ((px - com[0]) * nz - (h - com[1]) * nx)
+                                   / p.char_length))
+        W = cs.horzcat(*cols)
+        lam = [(-1) ** k * _det3(*[W[:, j] for j in range(4) if j != k]) for k in range(4)]
+        tot = lam[0] + lam[1] + lam[2] + lam[3]
+        cons += [sigma * (lk - self.closure_floor * tot) for lk in lam]
         # closing rates at theta_d (the paper's derivative test at the final angle)
         cons.append(-m - (PA[2] + PA[3] * dA) + (PB[2] + PB[3] * dB))
         cons.append(-m - (PBp[2] + PBp[3] * dBp) + (PAp[2] + PAp[3] * dAp))
@@ -280,33 +339,41 @@ class HeightsNLP:
         def smax(X0, K, h):   # >= max
             return _lse(b * (cs.DM(X0) + cs.DM(K) * h)) / b
 
+        # a fixturing tip above the part cannot touch it (its gap is +inf), but the
+        # supporting lines would extrapolate a finite one: where the branch point has the
+        # tip above the part (selector 1), the row asks it to stay above instead
+        topF = VF[:, :, 1].max(axis=1)
+        self._gap_rows = [(c, g) for c in COPIES for g in range(self.th_F.size)
+                          if c == 0 or self.copy_F[g]]
+        nG = len(self._gap_rows)
+        SB, SBp, SF = opti.parameter(nG), opti.parameter(nG), opti.parameter(2 * J)
+        self._topF = topF
         gB_rows, gBp_rows = [], []
-        for jc, c in enumerate(COPIES):
-            for g in range(self.th_F.size):
-                if c != 0 and not self.copy_F[g]:
-                    continue
-                hA_, hB_ = dA + c * s, dB + c * s
-                hAp_, hBp_ = dAp + c * s, dBp + c * s
-                need = m * (td - self.th_F[g])
-                if c != 0:
-                    need = need + max(math.log(nR[g]), math.log(nL[g])) / b
-                gB = smin(XR[g], KR[g], hA_) + x_AB - smin(XR[g], KR[g], hB_)
-                gBp = smax(XL[g], KL[g], hBp_) - kn[g] * hAp_ - x_ApBp
-                gB_rows.append(gB - need)
-                gBp_rows.append(gBp - need)
+        for k, (c, g) in enumerate(self._gap_rows):
+            hA_, hB_ = dA + c * s, dB + c * s
+            hAp_, hBp_ = dAp + c * s, dBp + c * s
+            need = m * math.degrees(td - self.th_F[g])   # m per degree, as the certificate
+            if c != 0:
+                need = need + max(math.log(nR[g]), math.log(nL[g])) / b
+            gB = smin(XR[g], KR[g], hA_) + x_AB - smin(XR[g], KR[g], hB_)
+            gBp = smax(XL[g], KL[g], hBp_) - kn[g] * hAp_ - x_ApBp
+            gB_rows.append((1 - SB[k]) * (gB - need) + SB[k] * (hB_ - topF[g] - m))
+            gBp_rows.append((1 - SBp[k]) * (gBp - need) + SBp[k] * (hBp_ - topF[g] - m))
         cons += gB_rows + gBp_rows
         # the shifted copies meet a fixturing tip by theta_f (within the tolerance)
         Vf = rotated_vertices(p, self.theta_f)
         XRf, KRf = _lines(Vf, "right")
         XLf, KLf = _lines(Vf, "left")
         vn_f = Vf[0, -1]
+        self._top_f = float(Vf[0, :, 1].max())
         errR = math.log(max((XRf < _BIG / 2).sum(), 1)) / b
-        for c in COPIES:
+        for jc, c in enumerate(COPIES):
             hA_, hB_ = dA + c * s, dB + c * s
             hAp_, hBp_ = dAp + c * s, dBp + c * s
             gB_hi = smin(XRf[0], KRf[0], hA_) + errR + x_AB - smin(XRf[0], KRf[0], hB_)
             gBp_hi = (smax(XLf[0], KLf[0], hBp_) - vn_f[0] / vn_f[1] * hAp_ - x_ApBp)
-            both = cs.vertcat(gB_hi, gBp_hi)
+            # a tip above the part at theta_f cannot be the one that stops it
+            both = cs.vertcat(gB_hi + 1e3 * SF[jc], gBp_hi + 1e3 * SF[J + jc])
             cons.append(-m + _lse(-b * both) / b - math.log(2) / b)
         # --- trust region around the branch point
         n_model = sum(int(c.numel()) for c in cons)
@@ -320,7 +387,7 @@ class HeightsNLP:
                               "ipopt.acceptable_tol": 1e-6})
         self._opti = opti
         # one solver Function, expanded to SX once; the solves below only call it
-        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0]
+        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, sigma]
         self._fun = opti.to_function("robust_heights", args, [d, s])
         # the model's rows (without the trust region), >= 0 where the design is feasible
         self._rows = cs.Function("rows", args, [g[:n_model]]).expand()
@@ -463,6 +530,18 @@ class HeightsNLP:
                     out[g, e, upper] = (sg * k0[g, e][keep] - q1 * a, q1)
         return out
 
+    def _selectors(self, X: np.ndarray, s: float) -> tuple[np.ndarray, ...]:
+        """Which fixturing tips are above the part, per gap row and per copy at theta_f;
+        arrays with one column per column of X (4, N)."""
+        c = np.array([cg[0] for cg in self._gap_rows])[:, None]
+        top = self._topF[[cg[1] for cg in self._gap_rows]][:, None]
+        SB = (X[2][None, :] + c * s > top).astype(float)
+        SBp = (X[3][None, :] + c * s > top).astype(float)
+        cf = COPIES[:, None]
+        SF = np.vstack([X[2][None, :] + cf * s > self._top_f,
+                        X[3][None, :] + cf * s > self._top_f]).astype(float)
+        return SB, SBp, SF
+
     def _rows_at(self, x: np.ndarray, s: float) -> tuple[np.ndarray, int]:
         """Toppling rows at the branch point (x, s); grows the NLP when more are needed."""
         span = self.trust + s + self.trust
@@ -494,7 +573,8 @@ class HeightsNLP:
         if f is None:
             f = self._maps[N] = self._rows.map(N)
         # inputs of the unmapped size are broadcast over the N columns by casadi
-        g = np.array(f(X, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, X, s))
+        g = np.array(f(X, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, X, s,
+                       *self._selectors(X, s), float(branch.sigma)))
         return np.where(need <= self.rows, g.min(axis=0), -np.inf)
 
     # ----------------------------------------------------------------- solve
@@ -519,10 +599,12 @@ class HeightsNLP:
             rows, need = self._rows_at(x, s)
             # the branch data did not change and the last step stayed inside the trust
             # region: the last solution is the solution
-            if prev is not None and np.array_equal(rows, prev[0]) and prev[1]:
+            sel = self._selectors(x[:, None], s)
+            if (prev is not None and np.array_equal(rows, prev[0]) and prev[1]
+                    and all(np.array_equal(a, b) for a, b in zip(sel, prev[2]))):
                 break
             out = self._fun(x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(),
-                            *pars, x, s)
+                            *pars, x, s, *sel, float(branch.sigma))
             st = self._fun.stats()
             iters += int(st.get("iter_count", 0))
             status = str(st.get("return_status", "unknown"))
@@ -534,7 +616,7 @@ class HeightsNLP:
             best = (xn, sn)
             inside = (np.max(np.abs(xn[:2] - x[:2])) < self.trust - 1e-6
                       and sn < s + self.trust - 1e-6)
-            prev = (rows, inside)
+            prev = (rows, inside, sel)
             x, s = xn, sn
         if best is None:
             return NLPSolution(False, status, np.asarray(x_start, float), 0.0, iters, outer,

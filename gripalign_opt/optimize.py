@@ -28,6 +28,7 @@ from .certificate import Certificate, certify
 from .design import Design
 from .errors import GripAlignError
 from .geometry import rotated_vertices
+from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
 from .problem import Problem
@@ -175,8 +176,9 @@ def _toppling_starts(problem: Problem, nlp: HeightsNLP, vis: list[int]
     return starts, why
 
 
-def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> float:
-    """The closure LP's value with B and B' anywhere on their edges (clearance kept)."""
+def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> tuple[float, int]:
+    """The closure LP's value with B and B' anywhere on their edges (clearance kept), and
+    the sign of the signed minors at its optimum."""
     d = Design.from_heights(problem, x[0], x[1], x[0], x[1])  # A and A' points only
     edges = {"A": br.e_A, "A_prime": problem.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
     pts = {r: np.array([d.tips[r].x, d.tips[r].z]) for r in ("A", "A_prime")}
@@ -185,7 +187,13 @@ def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> float:
     L = problem.lengths
     wr = np.array([[eps, L[br.e_B] - eps], [eps, L[br.e_B_prime] - eps]])
     res = _lp().solve(N, tau, tb, wr)
-    return res.margin if res.success else -1.0
+    if not res.success or not res.margin > 0:
+        return -1.0, 1
+    pB = _edge_params(problem, problem.theta_d, br.e_B)
+    pBp = _edge_params(problem, problem.theta_d, br.e_B_prime)
+    hB, hBp = (res.w_B - pB[4]) / pB[5], (res.w_B_prime - pBp[4]) / pBp[5]
+    lam = signed_minors(Design.from_heights(problem, x[0], x[1], hB, hBp).wrench())
+    return res.margin, int(np.sign(lam.sum()))
 
 
 def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 13
@@ -340,11 +348,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         deferred: list[tuple[float, np.ndarray, Branch]] = []
         for eA, (hA, hAp) in starts.items():
             for eB, eBp in itertools.product(vis, inv):
-                br = Branch(eA, eB, eBp)
                 x0 = np.array([hA, hAp, np.mean(_height_range(problem, eB)),
                                np.mean(_height_range(problem, eBp))])
                 t0 = time.perf_counter()
-                cl = _closure_possible(problem, x0, br)
+                cl, sigma = _closure_possible(problem, x0, Branch(eA, eB, eBp))
+                br = Branch(eA, eB, eBp, sigma)
                 timers["lp"] += time.perf_counter() - t0
                 if not cl > 1e-9:
                     continue
@@ -376,10 +384,10 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             return fail("infeasible", "no choice of fixturing edges gives form closure with the "
                         "toppling tips", n_starts, refine)
         if not sols:
+            # a finer grid cannot make an infeasible NLP feasible: stop here
             why = ("the NLP found no design that topples the part and meets both fixturing "
                    "tips within the orientation tolerance, from any start")
-            nt, mg = 2 * nt - 1, 2 * mg
-            continue
+            break
         sols.sort(key=lambda t: -t[0].s)
         for sol, br in sols if keep_candidates else sols[:3]:
             s_eff = max(sol.s - window_slack_mm, 0.0)

@@ -1,0 +1,245 @@
+"""The robust-design optimiser: NLP pieces against brute force, the LP against a grid, the
+optimum against the sampler, and the judge."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gripalign_opt import (GripAlignError, certify, compare, load_problem, optimize_design,
+                           pareto_front, sample_designs)
+from gripalign_opt._random import random_problem
+from gripalign_opt.closure import signed_minors
+from gripalign_opt.design import Design
+from gripalign_opt.lp import PositionClosureLP, closure_data
+from gripalign_opt.nlp import COPIES, Branch, HeightsNLP, _binding, _lines
+from gripalign_opt.geometry import chord, rotated_vertices
+from gripalign_opt.toppling import toppling_slacks_grid
+
+
+@pytest.fixture(scope="module")
+def fig11():
+    return load_problem("fig11")
+
+
+@pytest.fixture(scope="module")
+def opt11(fig11):
+    return optimize_design(fig11)
+
+
+# ------------------------------------------------------------------ smooth pieces
+def test_soft_chord_end_bounds_the_exact_one(fig11):
+    """min - ln(m)/beta <= smin <= min, against the brute-force chord (geometry.chord)."""
+    import casadi as cs
+    from gripalign_opt.nlp import _lse
+
+    beta = 200.0
+    th = np.radians([0.0, 7.0, 19.0, 25.0])
+    V = rotated_vertices(fig11, th)
+    X0, K = _lines(V, "right")
+    h = cs.MX.sym("h")
+    for g, t in enumerate(th):
+        f = cs.Function("f", [h], [-_lse(-beta * (cs.DM(X0[g]) + cs.DM(K[g]) * h)) / beta])
+        m = int((X0[g] < 1e3).sum())
+        for hh in np.linspace(1.0, V[g, :, 1].max() - 1.0, 25):
+            exact = float(chord(fig11, t, hh).x_right[0])
+            soft = float(f(hh))
+            assert exact - math.log(m) / beta - 1e-9 <= soft <= exact + 1e-9
+
+
+def test_binding_lines_are_the_envelope():
+    """The kept lines are exactly those that are the max somewhere on [0, w] (dense brute
+    force: every winner is kept, every kept line comes within 1e-6 of the max)."""
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        K = int(rng.integers(1, 40))
+        c0, c1 = rng.normal(0, 3, K), rng.normal(0, 2, K)
+        c1[rng.random(K) < 0.2] = 0.0                 # ties in slope happen
+        w = float(rng.uniform(0.1, 20))
+        keep = _binding(c0, c1, w)
+        u = np.linspace(0, w, 20001)
+        y = c0[:, None] + c1[:, None] * u
+        winners = np.unique(np.argmax(y, axis=0))
+        assert np.all(keep[winners])
+        gap = (y.max(axis=0)[None, :] - y).min(axis=1)
+        assert np.all(gap[keep] < 1e-6)
+
+
+def test_toppling_rows_match_the_exact_slacks(fig11):
+    """On the NLP's grid, the branch rows at the iterate hold iff (15)-(16) hold there.
+
+    The independent side is toppling_slacks_grid (chord edges + rolling bounds)."""
+    nlp = HeightsNLP(fig11, margin_mm=1e-9)
+    rng = np.random.default_rng(0)
+    agree = 0
+    for _ in range(60):
+        hA = float(rng.uniform(40, 97))
+        hp = float(rng.uniform(0.5, 30))
+        rows, need = nlp._topple_rows(np.full(COPIES.size, hA), hp - 1, hp + 1,
+                                      np.full(COPIES.size, hp))
+        j = COPIES.size // 2
+        val = rows[0, j] * hA + rows[1, j] * hp + rows[2, j]
+        rows_ok = bool(np.all(val >= -1e-9))
+        tr = toppling_slacks_grid(fig11, nlp.th_T, np.array([hA]), np.array([hp]))
+        exact_ok = bool(min(tr["s15"].min(), tr["s16"].min()) > 1e-6)
+        near = abs(min(tr["s15"].min(), tr["s16"].min())) < 1e-6
+        assert rows_ok == exact_ok or near, (hA, hp)
+        agree += rows_ok == exact_ok
+    assert agree >= 55
+
+
+# ------------------------------------------------------------------ the LP
+def _grid_best(problem, br, pts, wr, n=61):
+    """Brute force: the closed-form margin (signed minors) on a grid of w_B x w_B'."""
+    V = rotated_vertices(problem, problem.theta_d)[0]
+    ev = np.roll(V, -1, axis=0) - V
+    L = problem.lengths
+    best = 0.0
+    c, s = math.cos(problem.theta_d), math.sin(problem.theta_d)
+    com = np.array([c * problem.com[0] - s * problem.com[1], s * problem.com[0] + c * problem.com[1]])
+    for wb in np.linspace(*wr[0], n):
+        for wbp in np.linspace(*wr[1], n):
+            P = {"A": pts["A"], "A_prime": pts["A_prime"],
+                 "B": V[br.e_B] + wb * ev[br.e_B] / L[br.e_B],
+                 "B_prime": V[br.e_B_prime] + wbp * ev[br.e_B_prime] / L[br.e_B_prime]}
+            E = {"A": br.e_A, "A_prime": problem.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
+            cols = []
+            for r in ("A", "A_prime", "B", "B_prime"):
+                e = E[r]
+                nrm = np.array([-ev[e, 1], ev[e, 0]]) / L[e]
+                q = P[r] - com
+                cols.append([nrm[0], nrm[1], (q[0] * nrm[1] - q[1] * nrm[0]) / problem.char_length])
+            lam = signed_minors(np.array(cols).T)
+            tot = lam.sum()
+            if tot != 0 and np.all(lam / tot > 0):
+                best = max(best, float((lam / tot).min()))
+    return best
+
+
+def test_position_lp_is_exact_over_positions(fig11):
+    """The LP's optimum is at least the best of a 61 x 61 grid, and no more than the grid's
+    best plus what a grid step can hide; its point really has that margin."""
+    d = Design.from_heights(fig11, 93.5, 1.5, 30.0, 95.0)
+    br = Branch(d.tips["A"].edge - 1, d.tips["B"].edge - 1, d.tips["B_prime"].edge - 1)
+    pts = {r: np.array([d.tips[r].x, d.tips[r].z]) for r in ("A", "A_prime")}
+    eps = fig11.clearance
+    L = fig11.lengths
+    wr = np.array([[eps, L[br.e_B] - eps], [eps, L[br.e_B_prime] - eps]])
+    edges = {"A": br.e_A, "A_prime": fig11.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
+    res = PositionClosureLP().solve(*closure_data(fig11, edges, pts), wr)
+    assert res.success
+    grid = _grid_best(fig11, br, pts, wr)
+    assert res.margin >= grid - 1e-7
+    assert res.margin <= grid + 0.01
+    at = _grid_best(fig11, br, pts, np.array([[res.w_B] * 2, [res.w_B_prime] * 2]), n=1)
+    assert at == pytest.approx(res.margin, abs=1e-6)
+
+
+# ------------------------------------------------------------------ the optimum
+def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11):
+    assert opt11.success and opt11.design.certificate.valid
+    # an independent re-judgement at half the theta step
+    c = certify(fig11, opt11.design, resolution_deg=0.025)
+    assert c.valid
+    assert abs(c.half_width_mm - opt11.half_width_mm) <= 0.011
+    # the NLP's claim holds up in the exact certificate (to the window lattice)
+    assert opt11.half_width_mm >= opt11.s_nlp_mm - 0.011
+    for k in (5, 10):
+        best = sample_designs(fig11, k, progress=False).best
+        assert opt11.half_width_mm >= best.certificate.half_width_mm
+    assert opt11.half_width_mm > 1.4   # the sampler's best at k = 40 is 1.395 mm
+
+
+def test_optimum_beats_nearby_designs(fig11, opt11):
+    """No design on a small grid around the optimum's heights has a wider window."""
+    h = np.array(list(opt11.design.heights.values()))
+    rng = np.random.default_rng(5)
+    designs = []
+    for _ in range(12):
+        x = h + rng.normal(0, [0.3, 0.3, 2.0, 2.0])
+        try:
+            designs.append(Design.from_heights(fig11, *x))
+        except GripAlignError:
+            pass
+    from gripalign_opt import certify_many
+    for c in certify_many(fig11, designs):
+        if c.valid:
+            assert c.half_width_mm <= opt11.half_width_mm + 0.011
+
+
+def test_no_design_when_theta_d_is_past_theta_C(fig11):
+    q = fig11.with_theta_d(math.degrees(fig11.theta_C) + 1.0)
+    res = optimize_design(q)
+    assert not res.success and res.design is None
+    assert "theta_C" in res.message
+    assert not sample_designs(q, 4, rank=False, progress=False).success
+
+
+def test_bad_input_is_a_one_line_error(fig11):
+    with pytest.raises(GripAlignError, match="problem"):
+        optimize_design("fig11")
+    with pytest.raises(GripAlignError, match="n_theta"):
+        optimize_design(fig11, n_theta=3)
+    with pytest.raises(GripAlignError, match="margin_mm"):
+        optimize_design(fig11, margin_mm=0)
+
+
+def test_pareto_front_is_certified_and_non_dominated(fig11, opt11):
+    pf = pareto_front(fig11, opt11, n=4)
+    assert len(pf.designs) >= 1
+    for d, w, cm in zip(pf.designs, pf.half_width_mm, pf.closure_margin):
+        c = certify(fig11, d)
+        assert c.valid and c.half_width_mm == pytest.approx(w) and c.closure_margin == pytest.approx(cm)
+    for i in range(len(pf.designs)):
+        for j in range(len(pf.designs)):
+            if i != j:
+                assert not (pf.half_width_mm[j] >= pf.half_width_mm[i]
+                            and pf.closure_margin[j] > pf.closure_margin[i])
+    assert pf.closure_margin.max() >= opt11.design.certificate.closure_margin - 1e-9
+
+
+def test_compare_table(fig11):
+    cmp_ = compare(fig11, ks=(3,), progress=False)
+    assert [r.method for r in cmp_.rows] == ["optimise", "sample"]
+    opt, smp = cmp_.rows
+    assert opt.half_width_mm >= smp.half_width_mm
+    t = cmp_.table()
+    assert "optimised / sampled k=3" in t and "half-width" in t
+
+
+# ------------------------------------------------------------------ against the sampler
+def _sampler_vs_optimizer(problem, k):
+    s = sample_designs(problem, k, progress=False)
+    o = optimize_design(problem)
+    return s, o
+
+
+@pytest.mark.parametrize("name", ["fig11", "lever", "tall_thin", "near_theta_c"])
+def test_embedded_parts_agree_with_the_sampler_at_k20(name):
+    p = load_problem(name)
+    s = sample_designs(p, 20, rank=False, progress=False)
+    o = optimize_design(p)
+    if s.success:
+        assert o.success, o.message
+    if not o.success:
+        assert not s.success
+    if o.success:
+        assert o.design.certificate.valid
+
+
+def test_random_parts_window_at_least_the_sampler_at_k6():
+    """Fixed seed, 30 random parts: the optimised window >= the best sampled at k = 6."""
+    rng = np.random.default_rng(20261213)
+    worse = []
+    for i in range(30):
+        p = random_problem(rng)
+        s, o = _sampler_vs_optimizer(p, 6)
+        if s.success:
+            assert o.success, f"part {i}: sampler found {len(s.designs)}, optimiser: {o.message}"
+            if o.half_width_mm < s.best.certificate.half_width_mm - 0.02:
+                worse.append((i, o.half_width_mm, s.best.certificate.half_width_mm))
+        if not o.success:
+            assert not s.success
+    assert not worse, worse
