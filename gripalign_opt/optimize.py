@@ -132,7 +132,7 @@ def _edges_at_theta_d(problem: Problem) -> tuple[list[int], list[int]]:
     dz = np.roll(V[:, 1], -1) - V[:, 1]
     long_ = problem.lengths > 2 * problem.clearance
     vis = [e for e in range(problem.n) if dz[e] > 1e-9 and long_[e]]
-    inv = [e for e in range(problem.n - 1) if dz[e] < -1e-9 and long_[e]]
+    inv = [e for e in range(problem.n) if dz[e] < -1e-9 and long_[e]]   # e_n too (beside A')
     return vis, inv
 
 
