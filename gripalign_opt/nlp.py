@@ -209,7 +209,17 @@ class HeightsNLP:
         p = problem
         td, tol = p.theta_d, p.orientation_tolerance
         self.theta_top = min(td + tol, p.theta_C - math.radians(0.05))
-        self.th_T = np.linspace(0.0, self.theta_top, n_theta)
+        # the contact angles theta_d - tol ... theta_f are grid points: a copy that meets a
+        # fixturing tip at one of them needs toppling only up to there
+        lo_c = max(td - tol, 0.5 * td)
+        th_c = np.linspace(lo_c, td, 5)
+        if self.theta_top > td + 1e-9:
+            th_c = np.concatenate([th_c, np.linspace(td, self.theta_top, 5)[1:]])
+        n_a = max(n_theta - th_c.size + 1, 5)
+        self.th_T = np.concatenate([np.linspace(0.0, lo_c, n_a), th_c[1:]])
+        self.g_c = np.arange(n_a - 1, self.th_T.size)          # grid index of each contact angle
+        self.th_c = self.th_T[self.g_c]
+        self.k_d = 4                                            # theta_d among them
         self.fr = p.friction.grid()
         self.table = rolling_table(p, self.th_T, self.fr)
         self.VT = rotated_vertices(p, self.th_T)
@@ -279,7 +289,16 @@ class HeightsNLP:
         # --- toppling rows (branch data): TA h + TB h' + TC >= 0 on every copy and angle
         hA = cs.kron(dA + cvec * s, cs.DM.ones(R))
         hAp = cs.kron(dAp + cvec * s, cs.DM.ones(R))
-        cons = [TA * hA + TB * hAp + TC]          # every entry must be >= 0
+        cons: list = []                           # every entry must be >= 0
+        names: list[str] = []
+
+        def add(expr, name: str) -> None:
+            cons.append(expr)
+            names.extend([name] * int(expr.numel()))
+
+        for jc, c in enumerate(COPIES):
+            sl = slice(jc * R, (jc + 1) * R)
+            add(TA[sl] * hA[sl] + TB[sl] * hAp[sl] + TC[sl], f"toppling (15)-(16), copy {c:+.2f}")
         # --- A' stays on e_n and the COM stays right of A' (theta_T); theta < theta_C by grid
         Vn = vertex_functions(p, self.th_T)[:, -1]
         t = com_position(p, self.th_T)[:, 0]
@@ -287,24 +306,25 @@ class HeightsNLP:
         pos = cot > 0
         for c in (COPIES[0], COPIES[-1]):
             h = dAp + c * s
-            cons.append(cs.DM(Vn) - h - m)
+            add(cs.DM(Vn) - h - m, f"A' on e_n, copy {c:+.2f}")
             if pos.any():
-                cons.append(cs.DM(t[pos]) - h * cs.DM(cot[pos]) - m)
+                add(cs.DM(t[pos]) - h * cs.DM(cot[pos]) - m, f"theta_d < theta_T, copy {c:+.2f}")
         # --- pushing phase, tips above the table
         lo, hi = self.push
         if math.isfinite(lo):
-            cons += [dAp - s - lo - m, hi - m - dAp - s]
+            add(cs.vertcat(dAp - s - lo - m, hi - m - dAp - s), "pushing phase")
         else:
-            cons.append(-1.0 - s)   # infeasible: no A' height pushes without tipping
-        cons += [d - s - m, s]
+            add(-1.0 - s, "pushing phase")   # infeasible: no A' height pushes without tipping
+        add(d - s - m, "tips above table")
+        add(s, "s >= 0")
         # --- contacts at theta_d: clearance epsilon on the branch edges (and on e_n)
         eps = p.clearance
         PAp = _edge_params(p, td, p.n - 1)
         for par, h in ((PA, dA), (PB, dB), (PBp, dBp)):
             w = par[4] + par[5] * h
-            cons += [w - eps - m, par[6] - eps - m - w]
+            add(cs.vertcat(w - eps - m, par[6] - eps - m - w), "clearance epsilon")
         wAp = PAp[4] + PAp[5] * dAp
-        cons += [wAp - eps - m, PAp[6] - eps - m - wAp]
+        add(cs.vertcat(wAp - eps - m, PAp[6] - eps - m - wAp), "clearance epsilon")
         x_AB = (PB[0] + PB[1] * dB) - (PA[0] + PA[1] * dA)
         x_ApBp = (PBp[0] + PBp[1] * dBp) - (PAp[0] + PAp[1] * dAp)
         # form closure at theta_d: the signed minors keep the sign sigma of the branch and
@@ -319,10 +339,10 @@ class HeightsNLP:
         W = cs.horzcat(*cols)
         lam = [(-1) ** k * _det3(*[W[:, j] for j in range(4) if j != k]) for k in range(4)]
         tot = lam[0] + lam[1] + lam[2] + lam[3]
-        cons += [sigma * (lk - self.closure_floor * tot) for lk in lam]
+        add(cs.vertcat(*[sigma * (lk - self.closure_floor * tot) for lk in lam]), "form closure")
         # closing rates at theta_d (the paper's derivative test at the final angle)
-        cons.append(-m - (PA[2] + PA[3] * dA) + (PB[2] + PB[3] * dB))
-        cons.append(-m - (PBp[2] + PBp[3] * dBp) + (PAp[2] + PAp[3] * dAp))
+        add(-m - (PA[2] + PA[3] * dA) + (PB[2] + PB[3] * dB), "accessibility B (rate)")
+        add(-m - (PBp[2] + PBp[3] * dBp) + (PAp[2] + PAp[3] * dAp), "accessibility B' (rate)")
         # --- gaps while turning: soft chord ends
         b = self.beta
         VF = rotated_vertices(p, self.th_F)
@@ -346,37 +366,56 @@ class HeightsNLP:
         self._gap_rows = [(c, g) for c in COPIES for g in range(self.th_F.size)
                           if c == 0 or self.copy_F[g]]
         nG = len(self._gap_rows)
-        SB, SBp, SF = opti.parameter(nG), opti.parameter(nG), opti.parameter(2 * J)
+        SB, SBp = opti.parameter(nG), opti.parameter(nG)
+        SF = opti.parameter(2 * J, self.th_c.size)
+        K = self.th_c.size
+        SE = opti.parameter(J * K)
         self._topF = topF
         gB_rows, gBp_rows = [], []
         for k, (c, g) in enumerate(self._gap_rows):
             hA_, hB_ = dA + c * s, dB + c * s
             hAp_, hBp_ = dAp + c * s, dBp + c * s
-            need = m * math.degrees(td - self.th_F[g])   # m per degree, as the certificate
-            if c != 0:
-                need = need + max(math.log(nR[g]), math.log(nL[g])) / b
+            if c == 0:
+                # the certificate's slack is gap / remaining rotation (mm/deg): near theta_d
+                # ask m per degree, elsewhere m
+                need = m * min(1.0, math.degrees(td - self.th_F[g]))
+            else:
+                need = m + max(math.log(nR[g]), math.log(nL[g])) / b
             gB = smin(XR[g], KR[g], hA_) + x_AB - smin(XR[g], KR[g], hB_)
             gBp = smax(XL[g], KL[g], hBp_) - kn[g] * hAp_ - x_ApBp
             gB_rows.append((1 - SB[k]) * (gB - need) + SB[k] * (hB_ - topF[g] - m))
             gBp_rows.append((1 - SBp[k]) * (gBp - need) + SBp[k] * (hBp_ - topF[g] - m))
-        cons += gB_rows + gBp_rows
-        # the shifted copies meet a fixturing tip by theta_f (within the tolerance)
-        Vf = rotated_vertices(p, self.theta_f)
-        XRf, KRf = _lines(Vf, "right")
-        XLf, KLf = _lines(Vf, "left")
-        vn_f = Vf[0, -1]
-        self._top_f = float(Vf[0, :, 1].max())
-        errR = math.log(max((XRf < _BIG / 2).sum(), 1)) / b
-        for jc, c in enumerate(COPIES):
+        for who, rws in (("B", gB_rows), ("B'", gBp_rows)):
+            for (c, g), r in zip(self._gap_rows, rws):
+                what = "accessibility" if c == 0 else "no early contact"
+                add(r, f"{what} {who}, copy {c:+.2f}, theta {math.degrees(self.th_F[g]):.2f} deg")
+        # the shifted copies meet a fixturing tip by theta_d (selector SE = 1; their toppling
+        # rows then stop at theta_d) or else by theta_f = theta_d + tol
+        def contact(theta: float, above, jc: int, c: float):
+            Vc = rotated_vertices(p, theta)
+            XRc, KRc = _lines(Vc, "right")
+            XLc, KLc = _lines(Vc, "left")
+            vn = Vc[0, -1]
+            errR = math.log(max((XRc < _BIG / 2).sum(), 1)) / b
             hA_, hB_ = dA + c * s, dB + c * s
             hAp_, hBp_ = dAp + c * s, dBp + c * s
-            gB_hi = smin(XRf[0], KRf[0], hA_) + errR + x_AB - smin(XRf[0], KRf[0], hB_)
-            gBp_hi = (smax(XLf[0], KLf[0], hBp_) - vn_f[0] / vn_f[1] * hAp_ - x_ApBp)
-            # a tip above the part at theta_f cannot be the one that stops it
-            both = cs.vertcat(gB_hi + 1e3 * SF[jc], gBp_hi + 1e3 * SF[J + jc])
-            cons.append(-m + _lse(-b * both) / b - math.log(2) / b)
+            gB_hi = smin(XRc[0], KRc[0], hA_) + errR + x_AB - smin(XRc[0], KRc[0], hB_)
+            gBp_hi = smax(XLc[0], KLc[0], hBp_) - vn[0] / vn[1] * hAp_ - x_ApBp
+            # a tip above the part cannot be the one that stops it
+            both = cs.vertcat(gB_hi + 1e3 * above[jc], gBp_hi + 1e3 * above[J + jc])
+            return -m + _lse(-b * both) / b - math.log(2) / b
+
+        self._top_c = rotated_vertices(p, self.th_c)[:, :, 1].max(axis=1)
+        for jc, c in enumerate(COPIES):
+            if c == 0:
+                continue    # the nominal design meets both tips at theta_d by construction
+            row = 0
+            for k, th in enumerate(self.th_c):
+                row = row + SE[jc * K + k] * contact(float(th), SF[:, k], jc, c)
+            add(row, f"fixturing contact within the tolerance, copy {c:+.2f}")
         # --- trust region around the branch point
-        n_model = sum(int(c.numel()) for c in cons)
+        n_model = len(names)
+        self.row_names = tuple(names)
         cons += [self.trust - d[0:2] + x0[0:2], self.trust + d[0:2] - x0[0:2],
                  s0 + self.trust - s]
         g = cs.vertcat(*cons)
@@ -387,7 +426,7 @@ class HeightsNLP:
                               "ipopt.acceptable_tol": 1e-6})
         self._opti = opti
         # one solver Function, expanded to SX once; the solves below only call it
-        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, sigma]
+        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, SE, sigma]
         self._fun = opti.to_function("robust_heights", args, [d, s])
         # the model's rows (without the trust region), >= 0 where the design is feasible
         self._rows = cs.Function("rows", args, [g[:n_model]]).expand()
@@ -395,20 +434,22 @@ class HeightsNLP:
 
     # ----------------------------------------------------------------- branch data
     def _topple_rows(self, h: np.ndarray, hp_lo: float, hp_hi: float,
-                     hp: np.ndarray) -> np.ndarray:
+                     hp: np.ndarray, late: np.ndarray) -> np.ndarray:
         """Rows (TA, TB, TC) for each copy and angle from the component holding ``h``.
 
         ``h``, ``hp`` (J,) heights of A and A' of the copies at the branch point; the A'
         height may move within [hp_lo, hp_hi] (the trust region), so only lines on the
         envelope there are kept.  The rows of all angles of one copy are pruned to those
-        that can bind for d_A' in the trust region.  Returns (3, J, R) and the rows needed.
+        that can bind for d_A' in the trust region.  Copy j gets the angles up to its contact
+        angle ``th_c[late[j]]`` only (``late`` holds contact-angle indices).  Returns
+        (3, J, R) and the rows needed.
         """
         m = self.margin
         J, G, R = COPIES.size, self.th_T.size, self.rows
         out = np.zeros((3, J, R))
         out[2] = 1.0                                            # padding: 1 >= 0
         key = (tuple(np.round(h, 9)), round(hp_lo, 9), round(hp_hi, 9), tuple(np.round(hp, 9)),
-               R)
+               R, tuple(int(v) for v in late))
         hit = self._memo.get(key)
         if hit is not None:
             return hit
@@ -421,6 +462,8 @@ class HeightsNLP:
             vis = np.flatnonzero(zhi - zlo > 1e-12)
             vis = vis[np.argsort(zlo[vis])]                     # the right chain, bottom up
             for j in range(J):
+                if g > self.g_c[late[j]]:
+                    continue
                 lines = [L[g, e, False] for e in vis]
                 lo_v = np.array([-np.inf if L is None else
                                  (np.max(L[0] + L[1] * hp[j]) if L[0].size else -np.inf)
@@ -531,21 +574,49 @@ class HeightsNLP:
         return out
 
     def _selectors(self, X: np.ndarray, s: float) -> tuple[np.ndarray, ...]:
-        """Which fixturing tips are above the part, per gap row and per copy at theta_f;
-        arrays with one column per column of X (4, N)."""
+        """Branch selectors for the columns of X (4, N): which fixturing tips are above the
+        part (per gap row, and per copy at each contact angle), and at which contact angle
+        each copy first meets a fixturing tip (exact chord ends; the last angle if none).
+
+        Returns SB, SBp (nG, N), SF (2J, K) for the first column, SE (J K, N) one-hot and
+        the contact-angle index per copy (J, N).
+        """
+        from .accessibility import clearance_B, clearance_B_prime
+        from .geometry import chord
+        p = self.problem
         c = np.array([cg[0] for cg in self._gap_rows])[:, None]
         top = self._topF[[cg[1] for cg in self._gap_rows]][:, None]
         SB = (X[2][None, :] + c * s > top).astype(float)
         SBp = (X[3][None, :] + c * s > top).astype(float)
         cf = COPIES[:, None]
-        SF = np.vstack([X[2][None, :] + cf * s > self._top_f,
-                        X[3][None, :] + cf * s > self._top_f]).astype(float)
-        return SB, SBp, SF
+        J, K, N = COPIES.size, self.th_c.size, X.shape[1]
+        x0 = X[:, 0]
+        SF = np.vstack([x0[2] + cf * s > self._top_c[None, :],
+                        x0[3] + cf * s > self._top_c[None, :]]).astype(float)
+        # gaps of every copy at every contact angle
+        ch = chord(p, p.theta_d, X.reshape(-1))
+        xr, xl = ch.x_right.reshape(4, N), ch.x_left.reshape(4, N)
+        xAB, xApBp = xr[2] - xr[0], xl[3] - xl[1]
+        H = X[:, None, :] + cf[None, :, :] * s                          # (4, J, N)
+        shp = (K, J, N)
+        hh = [np.broadcast_to(v[None], shp).reshape(-1) for v in H]
+        thb = np.broadcast_to(self.th_c[:, None, None], shp).reshape(-1)
+        gB = clearance_B(p, thb, hh[0], hh[2], np.broadcast_to(xAB, shp).reshape(-1))
+        gBp = clearance_B_prime(p, thb, hh[1], hh[3], np.broadcast_to(xApBp, shp).reshape(-1))
+        met = (np.minimum(gB, gBp) <= -1e-9).reshape(shp)
+        kk = np.where(met.any(axis=0), np.argmax(met, axis=0), K - 1)    # (J, N)
+        kk[COPIES == 0] = self.k_d
+        SE = np.zeros((J, K, N))
+        np.put_along_axis(SE, kk[:, None, :], 1.0, axis=1)
+        return SB, SBp, SF, SE.reshape(J * K, N), kk
 
-    def _rows_at(self, x: np.ndarray, s: float) -> tuple[np.ndarray, int]:
+    def _rows_at(self, x: np.ndarray, s: float, late: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, int]:
         """Toppling rows at the branch point (x, s); grows the NLP when more are needed."""
         span = self.trust + s + self.trust
-        args = (x[0] + COPIES * s, x[1] - span, x[1] + span, x[1] + COPIES * s)
+        if late is None:
+            late = self._selectors(x[:, None], s)[4][:, 0]
+        args = (x[0] + COPIES * s, x[1] - span, x[1] + span, x[1] + COPIES * s, late)
         rows, need = self._topple_rows(*args)
         if need > self.rows:
             self.rows = need + 2
@@ -566,7 +637,12 @@ class HeightsNLP:
         """The smallest row value (mm-like; negative = violated) for each column of X."""
         p = self.problem
         X = np.asarray(X, dtype=float)
-        rows, need = self._rows_at(X[:, 0], s)
+        sel = self._selectors(X, s)
+        late = sel[4]
+        rows, need = self._rows_at(X[:, 0], s, late[:, 0])
+        # a column whose copies meet a tip later than the first column's lacks toppling
+        # rows for the angles in between: refuse it
+        unsure = np.any(late > late[:, :1], axis=0)
         pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
         N = X.shape[1]
         f = self._maps.get(N)
@@ -574,8 +650,8 @@ class HeightsNLP:
             f = self._maps[N] = self._rows.map(N)
         # inputs of the unmapped size are broadcast over the N columns by casadi
         g = np.array(f(X, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, X, s,
-                       *self._selectors(X, s), float(branch.sigma)))
-        return np.where(need <= self.rows, g.min(axis=0), -np.inf)
+                       *sel[:4], float(branch.sigma)))
+        return np.where((need <= self.rows) & ~unsure, g.min(axis=0), -np.inf)
 
     # ----------------------------------------------------------------- solve
     def solve(self, x_start: np.ndarray, branch: Branch, *, s_start: float = 0.0,
@@ -596,15 +672,15 @@ class HeightsNLP:
         outer = 0
         prev = None
         for outer in range(1, max_outer + 1):
-            rows, need = self._rows_at(x, s)
+            sel = self._selectors(x[:, None], s)
+            rows, need = self._rows_at(x, s, sel[4][:, 0])
             # the branch data did not change and the last step stayed inside the trust
             # region: the last solution is the solution
-            sel = self._selectors(x[:, None], s)
             if (prev is not None and np.array_equal(rows, prev[0]) and prev[1]
                     and all(np.array_equal(a, b) for a, b in zip(sel, prev[2]))):
                 break
             out = self._fun(x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(),
-                            *pars, x, s, *sel, float(branch.sigma))
+                            *pars, x, s, *sel[:4], float(branch.sigma))
             st = self._fun.stats()
             iters += int(st.get("iter_count", 0))
             status = str(st.get("return_status", "unknown"))

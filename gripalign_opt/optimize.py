@@ -24,13 +24,14 @@ from typing import Any
 
 import numpy as np
 
-from .certificate import Certificate, certify
+from .certificate import Certificate, _access_conditions, _closure_arrays, certify
 from .design import Design
 from .errors import GripAlignError
-from .geometry import rotated_vertices
+from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
+from .offset import theta_grid
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -196,18 +197,51 @@ def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> tuple[floa
     return res.margin, int(np.sign(lam.sum()))
 
 
-def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 13
+def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 15
                    ) -> tuple[np.ndarray, float]:
-    """The best (d_B, d_B') on a coarse grid for the nominal design (s = 0): the point with
-    the largest smallest row, and that row's value (>= 0: the NLP's rows all hold)."""
-    a, b = _height_range(nlp.problem, br.e_B)
-    c, d = _height_range(nlp.problem, br.e_B_prime)
-    HB, HBp = np.meshgrid(np.linspace(a, b, n + 2)[1:-1], np.linspace(c, d, n + 2)[1:-1],
-                          indexing="ij")
-    X = np.vstack([np.full(HB.size, x[0]), np.full(HB.size, x[1]), HB.ravel(), HBp.ravel()])
-    w = nlp.worst_row(X, 0.0, br)
-    k = int(np.argmax(w))
-    return X[:, k].copy(), float(w[k])
+    """A start for (d_B, d_B') at the toppling pair x[:2]: on ``n`` heights per edge, the
+    exact accessibility slack of each tip (``certificate._access_conditions``, 0.5 deg
+    steps); among the pairs in form closure with the branch's sign, the one with the largest
+    smaller slack.  Returns the start and that slack (>= 0: a nominal design)."""
+    p = nlp.problem
+    td = p.theta_d
+    theta = theta_grid(td, 0.5)
+    out = []
+    for e, side, drive in ((br.e_B, "right", x[0]), (br.e_B_prime, "left", x[1])):
+        a, b = _height_range(p, e)
+        h = np.linspace(a, b, n + 2)[1:-1]
+        ch = chord(p, td, np.concatenate([[drive], h]))
+        xs = ch.x_right if side == "right" else ch.x_left
+        es = ch.edge_right if side == "right" else ch.edge_left
+        on = es[1:] == e
+        sl = np.full(h.size, -np.inf)
+        if on.any():
+            hh = h[on]
+            sl[on] = _access_conditions(p, np.full(hh.size, drive), hh, xs[1:][on] - xs[0],
+                                        side, theta)[0]
+        out.append((h, sl))
+    (hB, sB), (hBp, sBp) = out
+    HB, HBp = np.meshgrid(hB, hBp, indexing="ij")
+    score = np.minimum(sB[:, None], sBp[None, :])
+    # form closure of each pair, by the signed minors (closed form)
+    d0 = Design.from_heights(p, x[0], x[1], x[0], x[1])
+    P = np.zeros(HB.shape + (4, 2))
+    E = np.zeros(HB.shape + (4,), dtype=int)
+    for k, r in enumerate(("A", "A_prime")):
+        P[..., k, :] = (d0.tips[r].x, d0.tips[r].z)
+        E[..., k] = d0.tips[r].edge - 1
+    cb = chord(p, td, HB.ravel())
+    cbp = chord(p, td, HBp.ravel())
+    P[..., 2, 0], P[..., 2, 1] = cb.x_right.reshape(HB.shape), HB
+    P[..., 3, 0], P[..., 3, 1] = cbp.x_left.reshape(HB.shape), HBp
+    E[..., 2], E[..., 3] = br.e_B, br.e_B_prime
+    E[..., 0] = br.e_A
+    ok, _ = _closure_arrays(p, np.nan_to_num(P.reshape(-1, 4, 2)), E.reshape(-1, 4))
+    ok = ok.reshape(HB.shape)
+    if ok.any():
+        score = np.where(ok, score, -np.inf)
+    k = np.unravel_index(int(np.argmax(score)), score.shape)
+    return np.array([x[0], x[1], HB[k], HBp[k]]), float(score[k])
 
 
 def _fixture_ranges(nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
