@@ -202,10 +202,11 @@ class HeightsNLP:
 
     def __init__(self, problem: Problem, *, n_theta: int = 29, beta: float = 200.0,
                  margin_mm: float = 0.02, rows: int = 10, trust_mm: float = 3.0,
-                 closure_floor: float = 0.002):
+                 closure_floor: float = 0.002, ipopt_options: dict | None = None):
         self.problem = problem
         self.beta, self.margin, self.trust = float(beta), float(margin_mm), float(trust_mm)
         self.closure_floor = float(closure_floor)
+        self.ipopt_options = dict(ipopt_options or {})
         p = problem
         td, tol = p.theta_d, p.orientation_tolerance
         self.theta_top = min(td + tol, p.theta_C - math.radians(0.05))
@@ -421,13 +422,16 @@ class HeightsNLP:
         g = cs.vertcat(*cons)
         opti.subject_to(g >= 0)
         opti.minimize(-s)
-        opti.solver("ipopt", {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                              "ipopt.max_iter": 100, "ipopt.tol": 1e-8,
-                              "ipopt.acceptable_tol": 1e-6})
+        opts = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                "ipopt.max_iter": 100, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6}
+        opts.update(self.ipopt_options)
+        opti.solver("ipopt", opts)
         self._opti = opti
         # one solver Function, expanded to SX once; the solves below only call it
         args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, SE, sigma]
         self._fun = opti.to_function("robust_heights", args, [d, s])
+        self._fun_args, self._fun_lb = (args, [d, s]), None
+        self._opts = opts
         # the model's rows (without the trust region), >= 0 where the design is feasible
         self._rows = cs.Function("rows", args, [g[:n_model]]).expand()
         self._maps: dict[int, Any] = {}
@@ -573,6 +577,16 @@ class HeightsNLP:
                     out[g, e, upper] = (sg * k0[g, e][keep] - q1 * a, q1)
         return out
 
+    def _lbfgs(self):
+        """The same solver with a limited-memory Hessian, built on first use."""
+        if self._fun_lb is None:
+            opts = dict(self._opts, **{"ipopt.hessian_approximation": "limited-memory",
+                                       "ipopt.max_iter": 300})
+            self._opti.solver("ipopt", opts)
+            self._fun_lb = self._opti.to_function("robust_heights_lbfgs", *self._fun_args)
+            self._opti.solver("ipopt", self._opts)
+        return self._fun_lb
+
     def _selectors(self, X: np.ndarray, s: float) -> tuple[np.ndarray, ...]:
         """Branch selectors for the columns of X (4, N): which fixturing tips are above the
         part (per gap row, and per copy at each contact angle), and at which contact angle
@@ -679,11 +693,19 @@ class HeightsNLP:
             if (prev is not None and np.array_equal(rows, prev[0]) and prev[1]
                     and all(np.array_equal(a, b) for a, b in zip(sel, prev[2]))):
                 break
-            out = self._fun(x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(),
-                            *pars, x, s, *sel[:4], float(branch.sigma))
+            args = (x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, x, s,
+                    *sel[:4], float(branch.sigma))
+            out = self._fun(*args)
             st = self._fun.stats()
             iters += int(st.get("iter_count", 0))
             status = str(st.get("return_status", "unknown"))
+            if status == "Maximum_Iterations_Exceeded":
+                # the sharp soft min can make the exact Hessian cycle; a quasi-Newton
+                # Hessian (same problem, same rows) usually gets through
+                out = self._lbfgs()(*args)
+                st = self._lbfgs().stats()
+                iters += int(st.get("iter_count", 0))
+                status = str(st.get("return_status", "unknown"))
             if not st.get("success", False):
                 break
             xn = np.array(out[0]).reshape(-1)

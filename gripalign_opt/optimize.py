@@ -146,8 +146,10 @@ def _height_range(problem: Problem, e: int) -> tuple[float, float]:
 
 
 def _toppling_starts(problem: Problem, nlp: HeightsNLP, vis: list[int]
-                     ) -> tuple[dict[int, tuple[float, float]], str]:
-    """Best toppling pair (d_A, d_A') per edge of A at theta_d, from a coarse scan."""
+                     ) -> tuple[dict[int, list[tuple[float, float]]], str]:
+    """Toppling pairs (d_A, d_A') per edge of A at theta_d, from a coarse scan: the one
+    with the largest toppling margin, then the best of each third of the feasible d_A'
+    range (fallback starts)."""
     lo, hi = nlp.push
     if not math.isfinite(lo):
         return {}, "no height of A' pushes the part without tipping it over v2"
@@ -157,7 +159,7 @@ def _toppling_starts(problem: Problem, nlp: HeightsNLP, vis: list[int]
     if ap_hi <= ap_lo:
         return {}, "no height of A' on e_n both clears its vertices and pushes without tipping"
     hp = np.linspace(ap_lo, ap_hi, 41)[1:-1]
-    starts: dict[int, tuple[float, float]] = {}
+    starts: dict[int, list[tuple[float, float]]] = {}
     best_fail = -np.inf
     th = nlp.th_T
     for e, (a, b) in hA_e.items():
@@ -170,7 +172,17 @@ def _toppling_starts(problem: Problem, nlp: HeightsNLP, vis: list[int]
         k = int(np.argmax(marg))
         best_fail = max(best_fail, float(marg[k]))
         if marg[k] > 0:
-            starts[e] = (float(HA.ravel()[k]), float(HP.ravel()[k]))
+            ha, hpp = HA.ravel(), HP.ravel()
+            pick = [k]
+            ok = marg > 0
+            edges_ = np.linspace(hpp[ok].min(), hpp[ok].max() + 1e-9, 4)
+            for q in range(3):
+                inb = ok & (hpp >= edges_[q]) & (hpp < edges_[q + 1])
+                if inb.any():
+                    kb = int(np.flatnonzero(inb)[np.argmax(marg[inb])])
+                    if kb not in pick:
+                        pick.append(kb)
+            starts[e] = [(float(ha[i]), float(hpp[i])) for i in pick]
     why = "" if starts else ("no pair of toppling-tip heights keeps the part rolling about P "
                              "from 0 to theta_d (conditions (15)-(16) fail on every pair "
                              "scanned)")
@@ -366,6 +378,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
 
     best: tuple[tuple, Design, NLPSolution, Branch] | None = None
     refine = 0
+    failed: list[tuple[NLPSolution, Branch]] = []
+    closure_seen = False
     candidates: list[Design] = []
     n_starts = 0
     why = ""
@@ -373,48 +387,60 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     for refine in range(max_refine + 1):
         nlp, tb = _nlp_for(problem, nt, mg)
         timers["build"] += tb
-        starts, why = _toppling_starts(problem, nlp, vis)
-        if not starts:
-            return fail("infeasible", why)
         sols: list[tuple[NLPSolution, Branch]] = []
-        closure_seen = False
-        ready: list[tuple[np.ndarray, Branch]] = []
-        deferred: list[tuple[float, np.ndarray, Branch]] = []
-        for eA, (hA, hAp) in starts.items():
-            for eB, eBp in itertools.product(vis, inv):
-                x0 = np.array([hA, hAp, np.mean(_height_range(problem, eB)),
-                               np.mean(_height_range(problem, eBp))])
-                t0 = time.perf_counter()
-                cl, sigma = _closure_possible(problem, x0, Branch(eA, eB, eBp))
-                br = Branch(eA, eB, eBp, sigma)
-                timers["lp"] += time.perf_counter() - t0
-                if not cl > 1e-9:
-                    continue
-                closure_seen = True
-                # a feasible nominal start on a coarse grid of the fixturing heights, if
-                # any: IPOPT converges fast from it; branches with none are tried last
-                t0 = time.perf_counter()
-                x0, worst = _fixture_start(nlp, x0, br)
-                timers["nlp"] += time.perf_counter() - t0
-                if worst >= 0:
-                    ready.append((x0, br))
-                else:
-                    deferred.append((worst, x0, br))
+        if refine == 0:
+            starts, why = _toppling_starts(problem, nlp, vis)
+            if not starts:
+                return fail("infeasible", why)
+            ready: list[list[tuple[np.ndarray, Branch]]] = []
+            deferred: list[tuple[float, list[tuple[np.ndarray, Branch]]]] = []
+            for eA, pairs in starts.items():
+                for eB, eBp in itertools.product(vis, inv):
+                    alts, worst_best, br = [], -np.inf, None
+                    for hA, hAp in pairs:
+                        x0 = np.array([hA, hAp, np.mean(_height_range(problem, eB)),
+                                       np.mean(_height_range(problem, eBp))])
+                        t0 = time.perf_counter()
+                        cl, sigma = _closure_possible(problem, x0, Branch(eA, eB, eBp))
+                        timers["lp"] += time.perf_counter() - t0
+                        if not cl > 1e-9:
+                            continue
+                        closure_seen = True
+                        br = Branch(eA, eB, eBp, sigma)
+                        # a nominal start on a coarse grid of the fixturing heights; IPOPT
+                        # converges fast from it
+                        t0 = time.perf_counter()
+                        x0, worst = _fixture_start(nlp, x0, br)
+                        timers["nlp"] += time.perf_counter() - t0
+                        alts.append((x0, br))
+                        worst_best = max(worst_best, worst)
+                    if not alts:
+                        continue
+                    # branches with a feasible start first, the others only if none succeeds
+                    if worst_best >= 0:
+                        ready.append(alts)
+                    else:
+                        deferred.append((worst_best, alts))
+        else:
+            # refine from the solutions that failed the judge, on the finer grid
+            ready, deferred = [[(q.heights, b)] for q, b in failed], []
         deferred.sort(key=lambda t: -t[0])
-        for group in (ready, [(x, b) for _, x, b in deferred]):
-            for x0, br in group:
-                n_starts += 1
-                t0 = time.perf_counter()
-                sol = nlp.solve(x0, br)
-                timers["nlp"] += time.perf_counter() - t0
-                iters += sol.iterations
-                outer += sol.outer
-                statuses.append(sol.status)
-                if sol.success:
-                    sols.append((sol, br))
+        for group in (ready, [a for _, a in deferred]):
+            for alts in group:
+                for x0, br in alts:     # fallback toppling pairs until one solve succeeds
+                    n_starts += 1
+                    t0 = time.perf_counter()
+                    sol = nlp.solve(x0, br)
+                    timers["nlp"] += time.perf_counter() - t0
+                    iters += sol.iterations
+                    outer += sol.outer
+                    statuses.append(sol.status)
+                    if sol.success:
+                        sols.append((sol, br))
+                        break
             if sols:
                 break
-        if not closure_seen:
+        if refine == 0 and not closure_seen:
             return fail("infeasible", "no choice of fixturing edges gives form closure with the "
                         "toppling tips", n_starts, refine)
         if not sols:
@@ -453,6 +479,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         if best is not None:
             break
         why = "every NLP solution failed the exact certificate, even after refining the grid"
+        failed = sols[:3]
         nt, mg = 2 * nt - 1, 2 * mg
     if best is None:
         return fail("failed", why, n_starts, max_refine)

@@ -82,12 +82,12 @@ def pareto_front(problem: Problem, result: OptimizeResult | None = None, *,
     front = [p for p in pts
              if not any((q[0] >= p[0] and q[1] >= p[1]) and (q[0] > p[0] or q[1] > p[1])
                         for q in pts)]
-    uniq: dict[tuple[float, float], Design] = {}
+    uniq: dict[tuple[float, float], tuple[float, float, Design]] = {}
     for w, cm, d in sorted(front, key=lambda t: (t[0], -t[1])):
-        uniq.setdefault((round(w, 6), round(cm, 6)), d)
-    keys = list(uniq)
-    return ParetoFront(np.array([k[0] for k in keys]), np.array([k[1] for k in keys]),
-                       tuple(uniq.values()), levels)
+        uniq.setdefault((round(w, 6), round(cm, 6)), (w, cm, d))
+    pts_ = list(uniq.values())
+    return ParetoFront(np.array([q[0] for q in pts_]), np.array([q[1] for q in pts_]),
+                       tuple(q[2] for q in pts_), levels)
 
 
 @dataclass(frozen=True, eq=False)

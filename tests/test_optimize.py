@@ -77,8 +77,9 @@ def test_toppling_rows_match_the_exact_slacks(fig11):
     for _ in range(60):
         hA = float(rng.uniform(40, 97))
         hp = float(rng.uniform(0.5, 30))
+        last = np.full(COPIES.size, nlp.th_c.size - 1)      # every angle of the grid
         rows, need = nlp._topple_rows(np.full(COPIES.size, hA), hp - 1, hp + 1,
-                                      np.full(COPIES.size, hp))
+                                      np.full(COPIES.size, hp), last)
         j = COPIES.size // 2
         val = rows[0, j] * hA + rows[1, j] * hp + rows[2, j]
         rows_ok = bool(np.all(val >= -1e-9))
