@@ -261,6 +261,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
           f"{st.starts} starts, {st.nlp_iterations} IPOPT iterations; closure LP "
           f"{st.lp_s:.2f} s; certificate {st.certify_s:.2f} s)")
     _print_design(res.design)
+    if res.limiting:
+        print(f"  limited by: {', '.join(res.limiting)}")
     if sres is not None:
         if sres.best is None:
             print(f"sampler k = {args.k}: {sres.message}")
@@ -310,7 +312,7 @@ def _cmd_map(args: argparse.Namespace) -> int:
           f"(theta_C = {m.theta_C_deg:.2f}°, theta_l = {m.theta_l_deg:.2f}°)")
     print("  theta_d   half-width [mm]   limited by")
     for a, w, why in zip(m.theta_d_deg, m.half_width_mm, m.limiting):
-        print(f"  {a:6.2f}°   {w:14.3f}   {why or '-'}")
+        print(f"  {a:6.2f}°   {w:14.3f}   {'(no design) ' if w <= 0 else ''}{why or '-'}")
     return 0
 
 

@@ -667,6 +667,25 @@ class HeightsNLP:
                        *sel[:4], float(branch.sigma)))
         return np.where((need <= self.rows) & ~unsure, g.min(axis=0), -np.inf)
 
+    def binding(self, x: np.ndarray, s: float, branch: Branch, *, tol: float = 1e-5
+                ) -> tuple[str, ...]:
+        """Kinds of the model's rows that bind (or fail) at (x, s), most violated first:
+        the conditions that limit the half-width there."""
+        p = self.problem
+        sel = self._selectors(x[:, None], s)
+        rows, _ = self._rows_at(x, s, sel[4][:, 0])
+        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
+        g = np.array(self._rows(x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars,
+                                x, s, *sel[:4], float(branch.sigma))).ravel()
+        out: list[str] = []
+        for i in np.argsort(g):
+            if g[i] > tol:
+                break
+            kind = self.row_names[i].split(", copy")[0]
+            if kind not in out and kind != "s >= 0":
+                out.append(kind)
+        return tuple(out)
+
     # ----------------------------------------------------------------- solve
     def solve(self, x_start: np.ndarray, branch: Branch, *, s_start: float = 0.0,
               max_outer: int = 8) -> NLPSolution:

@@ -79,6 +79,7 @@ class OptimizeResult:
     candidates: tuple[Design, ...] = field(default=(), repr=False)
     branch: Branch | None = None
     nlp_solution: NLPSolution | None = field(default=None, repr=False)
+    limiting: tuple[str, ...] = ()
 
     @property
     def certificate(self) -> Certificate | None:
@@ -360,25 +361,27 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     iters = outer = 0
     lp_status = "not run"
 
-    def fail(status: str, message: str, n_starts: int = 0, refinements: int = 0):
+    def fail(status: str, message: str, n_starts: int = 0, refinements: int = 0,
+             limiting: tuple[str, ...] = ()):
         st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                            timers["lp"], timers["certify"], n_starts, iters, outer,
                            tuple(statuses), lp_status, refinements, n_theta, COPIES.size,
                            margin_mm)
-        return OptimizeResult(False, status, message, None, 0.0, st)
+        return OptimizeResult(False, status, message, None, 0.0, st, limiting=limiting)
 
     if problem.theta_d >= problem.theta_C:
         return fail("infeasible", "theta_d is not below theta_C: with mu_s = 0 inside the "
                     "friction bounds the part falls away from A before theta_d (theta_E = "
-                    "theta_C)")
+                    "theta_C)", limiting=("theta_d >= theta_C",))
     vis, inv = _edges_at_theta_d(problem)
     if not inv:
         return fail("infeasible", "no edge other than e_n faces left at theta_d: B' has "
-                    "nowhere to go")
+                    "nowhere to go", limiting=("no edge for B'",))
 
     best: tuple[tuple, Design, NLPSolution, Branch] | None = None
     refine = 0
     failed: list[tuple[NLPSolution, Branch]] = []
+    best_start: tuple[np.ndarray, Branch] | None = None
     closure_seen = False
     candidates: list[Design] = []
     n_starts = 0
@@ -391,7 +394,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         if refine == 0:
             starts, why = _toppling_starts(problem, nlp, vis)
             if not starts:
-                return fail("infeasible", why)
+                return fail("infeasible", why, limiting=(
+                    "pushing phase" if "A'" in why else "toppling (15)-(16)",))
             ready: list[list[tuple[np.ndarray, Branch]]] = []
             deferred: list[tuple[float, list[tuple[np.ndarray, Branch]]]] = []
             for eA, pairs in starts.items():
@@ -412,6 +416,14 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                         t0 = time.perf_counter()
                         x0, worst = _fixture_start(nlp, x0, br)
                         timers["nlp"] += time.perf_counter() - t0
+                        # the sign of the signed minors depends on more than the edges (A
+                        # and B on one edge swap it with their order): take the start's
+                        try:
+                            lam = signed_minors(Design.from_heights(problem, *x0).wrench())
+                            if np.all(lam > 0) or np.all(lam < 0):
+                                br = Branch(eA, eB, eBp, int(np.sign(lam[0])))
+                        except GripAlignError:
+                            pass
                         alts.append((x0, br))
                         worst_best = max(worst_best, worst)
                     if not alts:
@@ -425,6 +437,10 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             # refine from the solutions that failed the judge, on the finer grid
             ready, deferred = [[(q.heights, b)] for q, b in failed], []
         deferred.sort(key=lambda t: -t[0])
+        if refine == 0:
+            # the least violated start, to say what rules designs out if all fail
+            first = ready[0] if ready else (deferred[0][1] if deferred else None)
+            best_start = first[0] if first else None
         for group in (ready, [a for _, a in deferred]):
             for alts in group:
                 for x0, br in alts:     # fallback toppling pairs until one solve succeeds
@@ -442,7 +458,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                 break
         if refine == 0 and not closure_seen:
             return fail("infeasible", "no choice of fixturing edges gives form closure with the "
-                        "toppling tips", n_starts, refine)
+                        "toppling tips", n_starts, refine, limiting=("form closure",))
         if not sols:
             # a finer grid cannot make an infeasible NLP feasible: stop here
             why = ("the NLP found no design that topples the part and meets both fixturing "
@@ -482,9 +498,13 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         failed = sols[:3]
         nt, mg = 2 * nt - 1, 2 * mg
     if best is None:
-        return fail("failed", why, n_starts, max_refine)
+        lim: tuple[str, ...] = ("certificate",)
+        if best_start is not None:
+            lim = nlp.binding(best_start[0], 0.0, best_start[1])[:2] or lim
+        return fail("failed", why, n_starts, max_refine, limiting=lim)
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
                        tuple(statuses), lp_status, refine, nt, COPIES.size, mg)
+    lim = nlp.binding(best[2].heights, best[2].s, best[3])
     return OptimizeResult(True, "optimal", "", best[1], best[2].s, st,
-                          tuple(candidates) if keep_candidates else (), best[3], best[2])
+                          tuple(candidates) if keep_candidates else (), best[3], best[2], lim)

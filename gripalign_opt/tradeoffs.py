@@ -92,9 +92,11 @@ def pareto_front(problem: Problem, result: OptimizeResult | None = None, *,
 
 @dataclass(frozen=True, eq=False)
 class AlignabilityMap:
-    """Best certified half-width (mm) for each theta_d, and what limits it where none exists.
+    """Best certified half-width (mm) for each theta_d, and what limits it.
 
-    ``limiting[i]`` is ``""`` where a design exists, else the optimiser's reason.
+    ``limiting[i]`` names the conditions that bind at the optimiser's solution where a
+    design exists (the rows of the NLP at its optimum), or that rule designs out where none
+    does (``half_width_mm[i] = 0``).
     """
 
     theta_d_deg: np.ndarray
@@ -149,5 +151,5 @@ def alignability_map(problem: Problem, theta_d_deg: Sequence[float] | None = Non
     for a in it:
         res = optimize_design(problem.with_theta_d(float(a)))
         hw.append(res.half_width_mm if res.success else 0.0)
-        why.append("" if res.success else res.message)
+        why.append(", ".join(res.limiting) if res.limiting else res.message)
     return AlignabilityMap(angles, np.array(hw), tuple(why), math.degrees(problem.theta_C), tl)
