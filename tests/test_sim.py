@@ -1,0 +1,224 @@
+"""Physics check (issue 5): closed forms for the engine, then the paper's design.
+
+Each closed-form test builds a bare scene (a block, one or two jaws) and compares what the
+engine does with the textbook answer, on both sides of the threshold.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gripalign_opt import GripAlignError, example_design, load_problem, offset_response
+from gripalign_opt.design import Design
+from gripalign_opt.sim import OUTCOMES, simulate
+from gripalign_opt.sim._scene import G_MM_S2, Jaw, Scene, polygon_mass_properties
+from gripalign_opt.toppling import rolling_multipliers
+
+pytest.importorskip("pymunk")
+
+ENGINES = ["pymunk"]
+
+
+def _block_scene(w, H, mu_s, mu_t, jaws, *, force_weights=10.0, speed=2.0, r=0.05):
+    V = np.array([[0.0, 0.0], [w, 0.0], [w, H], [0.0, H]])
+    m, c, J = polygon_mass_properties(V, 10.0, 2.7e-3)
+    return Scene(V, c, m, J, mu_s, mu_t, r, tuple(jaws), force_weights * m * G_MM_S2, speed)
+
+
+def _world(engine, scene, **kw):
+    from gripalign_opt.sim.core import make_world
+
+    return make_world(engine, scene, **kw)
+
+
+def test_mass_properties_closed_form():
+    # rectangle w x H about its centre: m (w^2 + H^2) / 12
+    V = np.array([[0.0, 0.0], [30.0, 0.0], [30.0, 50.0], [0.0, 50.0]])
+    m, c, J = polygon_mass_properties(V, 2.0, 1e-3)
+    assert m == pytest.approx(30 * 50 * 2 * 1e-3)
+    assert c == pytest.approx([15.0, 25.0])
+    assert J == pytest.approx(m * (30 ** 2 + 50 ** 2) / 12)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("mu_s,mu_t", [(0.5, 0.2), (0.3, 0.0)])
+def test_pushed_block_slides_below_h_star_and_tips_above(engine, mu_s, mu_t):
+    w, H = 40.0, 80.0
+    h_star = w * mu_t + (w / 2) * (1 - mu_s * mu_t) / mu_s
+    for h, tips in ((0.95 * h_star, False), (1.05 * h_star, True)):
+        jaw = Jaw(-1, ("A_prime",), np.array([[0.0, h]]), -0.05 - 1e-3)
+        sc = _block_scene(w, H, mu_s, mu_t, [jaw])
+        world = _world(engine, sc)
+        world.step(int(round(2.5 / world.dt)))       # a 5 mm push at 2 mm/s
+        s = world.state()
+        theta = math.degrees(s["angle"])
+        moved = s["pos"][0] - sc.com[0]
+        if tips:
+            assert theta < -3.0, (h, theta)
+        else:
+            assert abs(theta) < 0.5 and moved > 3.0, (h, theta, moved)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_squeezed_block_held_iff_friction_carries_the_weight(engine):
+    # held iff 2 mu_t F >= m g; with F = 2.5 m g the threshold is mu_t = 0.2
+    fw = 2.5
+    for mu_t, held in ((0.26, True), (0.14, False)):
+        jr = Jaw(1, ("A",), np.array([[0.0, 20.0]]), 40.0 + 0.05 + 0.5)
+        jl = Jaw(-1, ("A_prime",), np.array([[0.0, 20.0]]), -0.05 - 0.5)
+        sc = _block_scene(40.0, 40.0, 0.3, mu_t, [jr, jl], force_weights=fw)
+        world = _world(engine, sc)
+        world.step(int(round(0.5 / world.dt)))       # close and stall
+        world.set_lift_speed(10.0)
+        world.step(int(round(0.3 / world.dt)))       # lift 3 mm
+        world.set_lift_speed(0.0)
+        world.step(int(round(0.2 / world.dt)))
+        s = world.state()
+        bottom = s["pos"][1] - sc.com[1]
+        if held:
+            assert bottom > 2.5, (mu_t, bottom)
+        else:
+            assert bottom < 0.5, (mu_t, bottom)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("mu_t", [0.0, 0.06])
+def test_rolling_forces_match_the_three_contact_equilibrium(engine, mu_t):
+    """While rolling, forces at A, A', P match the quasi-static 3x3 balance (mu_s = 0).
+
+    With a frictionless table the P force is vertical whatever P does, and A and A' slide
+    along their edges, so the balance of the three contacts has one solution:
+    ``toppling.rolling_multipliers`` (an independent brute-force solve).
+    """
+    from gripalign_opt.sim._scene import build_scene
+
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    r = 0.02
+    sc = build_scene(p, d, offset_mm=0.0, mu_s=0.0, mu_t=mu_t, tip_radius=r)
+    world = _world(engine, sc)
+    weight = sc.mass * G_MM_S2
+    checked = 0
+    for target in (8.0, 12.0, 16.0):
+        while math.degrees(world.state()["angle"]) < target:
+            world.step(10)
+        acc = {"A": np.zeros(2), "A_prime": np.zeros(2), "table": np.zeros(2)}
+        n = 40
+        th = []
+        slip = []
+        for _ in range(n):
+            world.step(1)
+            f = world.contact_forces()
+            assert "B" not in f and "B_prime" not in f
+            for k in acc:
+                acc[k] = acc[k] + f.get(k, 0.0)
+            s = world.state()
+            th.append(s["angle"])
+            # slip of the part at A relative to the tip, along the edge direction
+            slip.append(_slip_at_A(sc, s, p))
+        theta = float(np.mean(th))
+        side = 1.0 if np.mean(slip) > 0 else -1.0
+        # rolling_multipliers works in the frame rotated about P: move P to the origin
+        s = world.state()
+        ref = _p_position(sc, s)
+        dA = sc.jaws[0].offsets[0, 1] - ref[1]
+        dAp = sc.jaws[1].offsets[0, 1] - ref[1]
+        want = rolling_multipliers(p, theta, dAp, dA, 0.0, mu_t, side)
+        got = np.array([np.hypot(*acc[k]) / n / weight for k in ("A", "A_prime", "table")])
+        np.testing.assert_allclose(got, want, rtol=0.01, atol=0.002)
+        checked += 1
+    assert checked == 3
+
+
+def _p_position(sc, s):
+    from gripalign_opt.sim._scene import part_vertices
+
+    return part_vertices(sc, s["pos"], s["angle"])[0]
+
+
+def _slip_at_A(sc, s, p):
+    from gripalign_opt.sim._scene import part_vertices
+
+    W = part_vertices(sc, s["pos"], s["angle"])
+    c = np.array([s["jaw_x"][1], sc.jaws[0].offsets[0, 1]])
+    Wn = np.roll(W, -1, axis=0)
+    e = Wn - W
+    L = np.hypot(e[:, 0], e[:, 1])
+    t = np.clip(np.einsum("ij,ij->i", c - W, e) / L ** 2, 0, 1)
+    q = W + t[:, None] * e
+    j = int(np.argmin(np.hypot(*(c - q).T)))
+    ed = e[j] / L[j]
+    rel = q[j] - s["pos"]
+    v_part = s["vel"] + s["omega"] * np.array([-rel[1], rel[0]])
+    v_tip = np.array([s["jaw_v"][1], 0.0])
+    return float((v_part - v_tip) @ ed)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_fig12_design_succeeds_at_zero_offset(engine):
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    f = p.friction
+    samples = [(0.0, f.mu_t_min), (f.mu_s_max, f.mu_t_max), (f.mu_s_max, f.mu_t_min),
+               (0.0, f.mu_t_max), (0.5 * f.mu_s_max, 0.5 * f.mu_t_max)]
+    for mu_s, mu_t in samples:
+        r = simulate(p, d, engine=engine, mu_s=mu_s, mu_t=mu_t)
+        assert r.outcome == "success", (mu_s, mu_t, r)
+        assert abs(r.final_theta_deg - p.theta_d_deg) < 0.2
+        assert set(r.contacts) == {"A", "B", "A_prime", "B_prime"}
+        assert r.held
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_invalid_designs_fail_as_expected(engine):
+    p = load_problem("fig11")
+    h = example_design("fig12").heights
+    # A low on e2: it pushes the part up the wrong way (clockwise)
+    low_A = Design.from_heights(p, 10.0, h["d_A_prime"], h["d_B"], h["d_B_prime"])
+    # A' high on e_n: the squeeze holds the part down, it cannot roll
+    high_Ap = Design.from_heights(p, h["d_A"], 40.0, h["d_B"], h["d_B_prime"])
+    for seed in range(3):
+        r = simulate(p, low_A, engine=engine, seed=seed)
+        assert r.outcome == "wrong orientation" and r.final_theta_deg < -2.0, r
+        r = simulate(p, high_Ap, engine=engine, seed=seed)
+        assert r.outcome in ("jam", "no rotation") and r.final_theta_deg < 5.0, r
+    # the model agrees that both fail
+    assert not offset_response(p, low_A, 0.0).aligned
+    assert not offset_response(p, high_Ap, 0.0).aligned
+
+
+def test_model_stall_angle_when_B_prime_meets_first():
+    """delta < 0: B' is met first; with mu_s at its bound the jaws stall there (the model)."""
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    m = offset_response(p, d, -2.0)
+    assert m.first_contact == "B_prime"
+    r = simulate(p, d, offset_mm=-2.0, mu_s=p.friction.mu_s_max, mu_t=p.friction.mu_t_max)
+    assert r.outcome == "jam"
+    assert r.final_theta_deg == pytest.approx(m.final_theta_deg, abs=0.2)
+
+
+def test_simulate_rejects_bad_input():
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    with pytest.raises(GripAlignError, match="engine"):
+        simulate(p, d, engine="bullet")
+    with pytest.raises(GripAlignError, match="offset_mm"):
+        simulate(p, d, offset_mm=float("nan"))
+    with pytest.raises(GripAlignError, match="mu_t"):
+        simulate(p, d, mu_s=0.1, mu_t=-0.1)
+    with pytest.raises(GripAlignError, match="tip_radius"):
+        simulate(p, d, tip_radius=0.0)
+
+
+def test_result_to_dict_round_trips_through_json():
+    import json
+
+    p = load_problem("fig11")
+    r = simulate(p, example_design("fig12"), mu_s=0.1, mu_t=0.05, trajectory=True)
+    d = json.loads(json.dumps(r.to_dict()))
+    assert d["outcome"] in OUTCOMES
+    assert len(d["trajectory"]["t"]) == len(r.trajectory.t) > 10
