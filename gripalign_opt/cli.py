@@ -55,6 +55,10 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmark the sampler (ratios measured in one run)")
     p.add_argument("--quick", action="store_true", help="a short run (small k)")
+
+    from .sim.cli import COMMANDS as SIM_COMMANDS, add_subcommands  # physics check (issue 5)
+    add_subcommands(sub)
+    _COMMANDS.update(SIM_COMMANDS)
     return ap
 
 

@@ -222,3 +222,33 @@ def test_result_to_dict_round_trips_through_json():
     d = json.loads(json.dumps(r.to_dict()))
     assert d["outcome"] in OUTCOMES
     assert len(d["trajectory"]["t"]) == len(r.trajectory.t) > 10
+
+
+def test_cli_simulate_and_sweep(tmp_path, capsys):
+    import json
+
+    from gripalign_opt.cli import main
+
+    assert main(["simulate", "--example", "fig12", "--mu-s", "0.1", "--mu-t", "0.05",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["outcome"] == "success" and out["mu_s"] == 0.1
+    # A' far too high: the model and the simulation agree it fails -> exit 1
+    assert main(["simulate", "--example", "fig12", "--offset", "2.0", "--seed", "1"]) == 1
+    assert "outcome: wrong orientation" in capsys.readouterr().out
+    png = tmp_path / "sweep.png"
+    assert main(["sweep", "--example", "fig12", "--trials", "2", "--offsets", "-0.25", "0.25",
+                 "0.25", "--processes", "1", "--no-progress", "-o", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "simulated window" in text and png.stat().st_size > 1000
+    with pytest.raises(SystemExit) as exc:   # argparse rejects an unknown engine
+        main(["simulate", "--example", "fig12", "--engine", "bullet"])
+    assert exc.value.code == 2
+
+
+def test_cli_bad_input_exits_2(capsys):
+    from gripalign_opt.cli import main
+
+    assert main(["simulate"]) == 2
+    assert "give a design file or --example" in capsys.readouterr().err
+    assert main(["sweep", "--example", "fig12", "--trials", "0"]) == 2
