@@ -18,8 +18,9 @@ from gripalign_opt.sim._scene import G_MM_S2, Jaw, Scene, polygon_mass_propertie
 from gripalign_opt.toppling import rolling_multipliers
 
 pytest.importorskip("pymunk")
+pytest.importorskip("mujoco")
 
-ENGINES = ["pymunk"]
+ENGINES = ["pymunk", "mujoco"]
 
 
 def _block_scene(w, H, mu_s, mu_t, jaws, *, force_weights=10.0, speed=2.0, r=0.05):
@@ -106,7 +107,7 @@ def test_rolling_forces_match_the_three_contact_equilibrium(engine, mu_t):
         while math.degrees(world.state()["angle"]) < target:
             world.step(10)
         acc = {"A": np.zeros(2), "A_prime": np.zeros(2), "table": np.zeros(2)}
-        n = 40
+        n = int(round(0.04 / world.dt))   # average 40 ms: MuJoCo's point contacts chatter
         th = []
         slip = []
         for _ in range(n):
