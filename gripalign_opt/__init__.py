@@ -12,6 +12,7 @@ from .design import Contact, Design, example_design, example_designs, load_desig
 from .errors import GripAlignError
 from .problem import Friction, Problem, embedded_parts, load_problem
 from .sampler import SampleResult, SamplerStats, sample_designs
+from .sim import SimResult, simulate
 
 __all__ = [
     "Certificate",
@@ -24,6 +25,7 @@ __all__ = [
     "Problem",
     "SampleResult",
     "SamplerStats",
+    "SimResult",
     "certify",
     "certify_many",
     "embedded_parts",
@@ -34,6 +36,7 @@ __all__ = [
     "offset_response",
     "offset_window",
     "sample_designs",
+    "simulate",
 ]
 
 __version__ = "0.1.0"

@@ -253,3 +253,52 @@ def test_cli_bad_input_exits_2(capsys):
     assert main(["simulate"]) == 2
     assert "give a design file or --example" in capsys.readouterr().err
     assert main(["sweep", "--example", "fig12", "--trials", "0"]) == 2
+
+
+def test_simulated_window_by_hand():
+    from gripalign_opt.sim.sweep import default_offsets, simulated_window
+
+    o = default_offsets(-1.0, 1.0, 0.5)
+    assert o.tolist() == [-1.0, -0.5, 0.0, 0.5, 1.0]
+    assert simulated_window(o, [1.0, 0.9, 1.0, 0.96, 1.0]) == (0.0, 1.0)
+    assert simulated_window(o, [1.0, 1.0, 0.94, 1.0, 1.0]) is None
+    assert simulated_window(o, [0.0, 1.0, 1.0, 1.0, 0.5]) == (-0.5, 0.5)
+
+
+def test_sweep_in_two_processes_matches_the_single_trials():
+    from gripalign_opt.sim.sweep import sweep
+
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    res = sweep(p, d, offsets=[-2.0, 0.0, 2.0], trials=3, processes=2, progress=False, seed=4)
+    assert res.success_rate.tolist() == [0.0, 1.0, 0.0]
+    assert res.window_mm == (0.0, 0.0)
+    assert res.counts["jam"][0] == 3 and res.counts["wrong orientation"][2] == 3
+    # the same trial in this process gives the same angle (deterministic engine)
+    rng = np.random.default_rng(4)
+    from gripalign_opt.sim import draw_friction
+
+    ms, mt = draw_friction(p, rng)
+    r = simulate(p, d, offset_mm=-2.0, mu_s=ms, mu_t=mt)
+    assert r.final_theta_deg == pytest.approx(res.final_theta_deg[0, 0], abs=1e-9)
+    assert "simulated window" in res.table()
+
+
+def test_validate_small_model_against_simulation():
+    """Small version of sim.validate: the model and the engine agree on Fig. 12 at three
+    offsets, and on a handful of certified random designs at delta = 0."""
+    from gripalign_opt.sim.validate import compare_random, compare_windows
+
+    p = load_problem("fig11")
+    (w,) = compare_windows([("fig12", p, example_design("fig12"))], offsets=[-2.0, 0.0, 0.25],
+                           trials=2, processes=1, progress=False)
+    assert w.model_aligned.tolist() == [False, True, True]
+    assert w.sweep.success_rate.tolist() == [0.0, 1.0, 1.0]
+    assert w.agreement_success == 1.0
+    rc = compare_random(4, per_part=2, offsets=(0.0,), n_uncertified=2, processes=1,
+                        progress=False, seed=3)
+    d = rc.to_dict()
+    assert d["n_designs"] == 4 and d["n_uncertified"] == 2
+    conf = rc.confusion(0.0)
+    assert sum(conf.values()) == 6
+    assert conf["model ok, sim ok"] + conf["model ok, sim fails"] == 4
