@@ -302,3 +302,15 @@ def test_validate_small_model_against_simulation():
     conf = rc.confusion(0.0)
     assert sum(conf.values()) == 6
     assert conf["model ok, sim ok"] + conf["model ok, sim fails"] == 4
+
+
+def test_engines_agree_on_fig12_offsets():
+    """pymunk and MuJoCo, two independent engines, give the same outcome and angle."""
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    for delta, outcome in ((-1.0, "jam"), (0.25, "success")):
+        a = simulate(p, d, offset_mm=delta, mu_s=0.1, mu_t=0.05, engine="pymunk")
+        b = simulate(p, d, offset_mm=delta, mu_s=0.1, mu_t=0.05, engine="mujoco")
+        assert a.outcome == b.outcome == outcome
+        assert a.final_theta_deg == pytest.approx(b.final_theta_deg, abs=0.1)
+        assert a.p_lift_mm == pytest.approx(b.p_lift_mm, abs=0.02)

@@ -1,6 +1,8 @@
 """The paper's Experiment 1 in simulation: success rate against gripper height offset.
 
-Trials run in parallel over processes (``spawn`` context, top-level worker functions).
+Trials run in parallel over processes (``spawn`` context, top-level worker functions); a
+script that calls :func:`sweep` with ``processes > 1`` needs the usual
+``if __name__ == "__main__":`` guard.
 Trial ``j`` uses the same friction draw at every offset (common random numbers), so rates
 at neighbouring offsets differ by the mechanics, not by the draw.
 """

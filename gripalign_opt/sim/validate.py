@@ -157,6 +157,7 @@ class RandomComparison:
     n_parts: int
     wall_s: float
     notes: dict = field(default_factory=dict)
+    designs: list = field(default_factory=list, repr=False)   # design dicts, rows' "design"
 
     def _at(self, delta: float) -> list:
         return [r for r in self.rows if abs(r["delta"] - delta) < 1e-9]
@@ -212,7 +213,8 @@ class RandomComparison:
                 "confusion_delta0": self.confusion(0.0),
                 "disagreements": {str(d): self.disagreements(d) for d in deltas},
                 "continuation": self.continuation(), "rows": self.rows,
-                "uncertified": self.uncertified, "notes": self.notes}
+                "uncertified": self.uncertified, "notes": self.notes,
+                "designs": self.designs}
 
 
 def compare_random(n_designs: int = 200, *, per_part: int = 2, k: int = 4,
@@ -283,7 +285,7 @@ def compare_random(n_designs: int = 200, *, per_part: int = 2, k: int = 4,
         (rows if m["certified"] else unc).append(m)
     return RandomComparison(rows, unc, n_parts, time.perf_counter() - t0,
                             {"k": k, "per_part": per_part, "offsets": list(offsets),
-                             "seed": seed})
+                             "seed": seed}, [d.to_dict() for d in designs])
 
 
 # ------------------------------------------------------------------ report
