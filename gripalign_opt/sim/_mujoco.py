@@ -9,8 +9,9 @@ them like a parallel gripper's mechanism (equal and opposite travel).  Friction 
 all geoms have contype = conaffinity = 0 and every contact is an explicit ``<pair>``.
 
 Why these settings: MuJoCo contacts are soft; the default time constant (20 ms) lets a
-10-weight squeeze sink the tips by millimetres.  ``solref`` 1 ms with a 0.1 ms step and
-``solimp`` close to 1 keep the penetration to a few micrometres; elliptic cones with a high
+10-weight squeeze sink the tips by millimetres.  ``solref`` 2 ms with a 0.2 ms step and
+``solimp`` close to 1 keep the penetration to micrometres (1 ms / 0.1 ms gives the same
+Fig. 12 angles to 0.01 deg at twice the cost); elliptic cones with a high
 ``impratio`` keep a held part from creeping down under sustained friction.
 """
 
@@ -92,8 +93,8 @@ class MujocoWorld:
 
     engine = "mujoco"
 
-    def __init__(self, scene: Scene, *, dt: float = 1e-4, thickness: float = 10.0,
-                 solref: float = 1e-3, impratio: float = 10.0, jaw_drive: bool = True,
+    def __init__(self, scene: Scene, *, dt: float = 2e-4, thickness: float = 10.0,
+                 solref: float = 2e-3, impratio: float = 10.0, jaw_drive: bool = True,
                  synchronized: bool = True):
         import mujoco
 
