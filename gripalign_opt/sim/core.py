@@ -23,6 +23,8 @@ __all__ = ["OUTCOMES", "SimResult", "Trajectory", "simulate", "ENGINES", "draw_f
 OUTCOMES = ("success", "shifted", "dropped", "jam", "no rotation", "wrong orientation",
             "ejected")
 ENGINES = ("pymunk", "mujoco")
+#: Engines ``simulate`` accepts; "mujoco3d" is the 3D model of Experiment 2 (yaw error).
+_ALL_ENGINES = ENGINES + ("mujoco3d",)
 
 CONTACT_TOL_MM = 0.05    # a tip within this gap of the part touches it (geometry)
 NO_ROTATION_DEG = 1.0    # stalled below this angle: the part never toppled
@@ -140,6 +142,10 @@ def make_world(engine: str, scene: Scene, **opts: Any):
         from ._mujoco import MujocoWorld
 
         return MujocoWorld(scene, **opts)
+    if engine == "mujoco3d":
+        from ._mujoco3d import Mujoco3DWorld
+
+        return Mujoco3DWorld(scene, **opts)
     raise GripAlignError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
 
 
@@ -192,15 +198,18 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
     """
     if not isinstance(offset_mm, (int, float)) or not math.isfinite(offset_mm):
         raise GripAlignError(f"offset_mm: expected a finite number of mm, got {offset_mm!r}")
-    if engine not in ENGINES:
-        raise GripAlignError(f"engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine not in _ALL_ENGINES:
+        raise GripAlignError(f"engine: expected one of {', '.join(_ALL_ENGINES)}, "
+                             f"got {engine!r}")
     rng = np.random.default_rng(seed)
     ds, dt_ = draw_friction(problem, rng)
     mu_s = ds if mu_s is None else mu_s
     mu_t = dt_ if mu_t is None else mu_t
     scene = build_scene(problem, design, offset_mm=float(offset_mm), mu_s=mu_s, mu_t=mu_t,
                         tip_radius=tip_radius, thickness=thickness, density=density,
-                        force_weights=force_weights, speed=speed)
+                        force_weights=force_weights, speed=speed,
+                        # a yawed pin meets the prism's corner early: start the jaws wider
+                        **({"gap_left": 2.0, "gap_right": 4.0} if engine == "mujoco3d" else {}))
     world = make_world(engine, scene, **(engine_options or {}))
     return run_trial(world, scene, problem, offset_mm=float(offset_mm), lift_mm=lift_mm,
                      record=trajectory)
@@ -242,7 +251,8 @@ def run_trial(world, scene: Scene, problem: Problem, *, offset_mm: float = 0.0,
         if not np.all(np.isfinite(s["pos"])) or abs(s["pos"][0] - scene.com[0]) > 5 * width:
             break
     theta = math.degrees(s["angle"])
-    gaps = tip_gaps(scene, s["pos"], s["angle"], s["jaw_x"], s["lift"])
+    gaps = (world.tip_gaps(s) if hasattr(world, "tip_gaps")
+            else tip_gaps(scene, s["pos"], s["angle"], s["jaw_x"], s["lift"]))
     contacts = tuple(r for r, g in gaps.items() if g < CONTACT_TOL_MM)
     W = part_vertices(scene, s["pos"], s["angle"])
     p_lift = float(W[0, 1])
@@ -288,7 +298,8 @@ def run_trial(world, scene: Scene, problem: Problem, *, offset_mm: float = 0.0,
     rel = s2["pos"] - np.array([s2["jaw_x"][1], s2["lift"]])
     shift = float(np.hypot(*(rel - rel0)))
     shift_deg = abs(math.degrees(s2["angle"] - ang0))
-    g2 = tip_gaps(scene, s2["pos"], s2["angle"], s2["jaw_x"], s2["lift"])
+    g2 = (world.tip_gaps(s2) if hasattr(world, "tip_gaps")
+          else tip_gaps(scene, s2["pos"], s2["angle"], s2["jaw_x"], s2["lift"]))
     lifted = (math.degrees(s2["angle"]), tuple(r for r, g in g2.items() if g < CONTACT_TOL_MM))
     if not held:
         return done("dropped", False, shift, shift_deg, lifted)
