@@ -23,7 +23,7 @@ from ..errors import GripAlignError
 from ..problem import Problem
 from .core import OUTCOMES, SimResult, draw_friction, simulate
 
-__all__ = ["SweepResult", "sweep", "simulated_window", "default_offsets"]
+__all__ = ["SweepResult", "sweep", "yaw_sweep", "simulated_window", "default_offsets"]
 
 #: An offset counts in the simulated window when at least this share of trials succeed.
 WINDOW_RATE = 0.95
@@ -93,6 +93,7 @@ class SweepResult:
     wall_s: float
     s_per_trial: float
     processes: int
+    variable: str = "offset_mm"
 
     @property
     def success_rate(self) -> np.ndarray:
@@ -111,13 +112,15 @@ class SweepResult:
                 "settled_window_mm": (None if self.settled_window_mm is None
                                       else list(self.settled_window_mm)),
                 "engine": self.engine, "wall_s": self.wall_s, "s_per_trial": self.s_per_trial,
-                "processes": self.processes}
+                "processes": self.processes, "variable": self.variable}
 
     def table(self) -> str:
         """The Fig. 16 table: one row per offset, success rate and outcome counts."""
         short = {"success": "ok", "shifted": "shift", "dropped": "drop", "jam": "jam",
                  "no rotation": "norot", "wrong orientation": "wrong", "ejected": "eject"}
-        head = (f"{'delta mm':>8}  {'success':>7}  {'settled':>7}  "
+        var = "delta mm" if self.variable == "offset_mm" else "yaw deg"
+        unit = "mm" if self.variable == "offset_mm" else "deg"
+        head = (f"{var:>8}  {'success':>7}  {'settled':>7}  "
                 + "  ".join(f"{short[o]:>5}" for o in OUTCOMES))
         lines = [head]
         for k, d in enumerate(self.offsets):
@@ -126,9 +129,9 @@ class SweepResult:
         w = self.window_mm
         sw = self.settled_window_mm
         lines.append(f"simulated window (>= {WINDOW_RATE:.0%} success): "
-                     + ("none" if w is None else f"[{w[0]:+.2f}, {w[1]:+.2f}] mm"))
+                     + ("none" if w is None else f"[{w[0]:+.2f}, {w[1]:+.2f}] {unit}"))
         lines.append(f"settled window (>= {WINDOW_RATE:.0%} success or shifted into the pocket): "
-                     + ("none" if sw is None else f"[{sw[0]:+.2f}, {sw[1]:+.2f}] mm"))
+                     + ("none" if sw is None else f"[{sw[0]:+.2f}, {sw[1]:+.2f}] {unit}"))
         lines.append(f"{self.trials} trials x {len(self.offsets)} offsets, {self.engine}, "
                      f"{self.processes} processes: {self.wall_s:.1f} s wall, "
                      f"{self.s_per_trial:.2f} s per trial")
@@ -145,11 +148,14 @@ def _init_worker(design_dict: dict, options: dict) -> None:
     _WORKER["options"] = options
 
 
-def _run_one(task: tuple[float, float, float]) -> tuple[str, bool, float, float]:
-    delta, mu_s, mu_t = task
+def _run_one(task: tuple) -> tuple[str, bool, float, float]:
+    delta, mu_s, mu_t = task[:3]
     d = _WORKER["design"]
+    opts = dict(_WORKER["options"])
+    if len(task) > 3:     # Experiment 2: the yaw of the 3D gripper
+        opts["engine_options"] = dict(opts.get("engine_options") or {}, yaw_deg=task[3])
     t0 = time.process_time()
-    r = simulate(d.problem, d, offset_mm=delta, mu_s=mu_s, mu_t=mu_t, **_WORKER["options"])
+    r = simulate(d.problem, d, offset_mm=delta, mu_s=mu_s, mu_t=mu_t, **opts)
     return r.outcome, r.settled, r.final_theta_deg, time.process_time() - t0
 
 
@@ -246,3 +252,44 @@ def sweep(problem: Problem, design: Design, *, offsets: Sequence[float] | None =
     return SweepResult(offs, trials, counts, settled, theta, simulated_window(offs, rate),
                        simulated_window(offs, settled / trials), engine, wall,
                        float(np.mean([r[3] for r in res])), procs)
+
+
+def yaw_sweep(problem: Problem, design: Design, *, yaws_deg: Sequence[float] | None = None,
+              trials: int = 50, offset_mm: float = 0.0, processes: int | None = 2,
+              progress: bool = True, seed: int = 0, **sim_options: Any) -> SweepResult:
+    """Simulate Experiment 2 (Figs. 17-18): success rate against gripper yaw error (deg).
+
+    Uses the 3D MuJoCo model (``engine="mujoco3d"``): the gripper is turned by the yaw about
+    the vertical, so the jaws close at that angle to the part's plane.  The result's
+    ``offsets`` are the yaw angles (deg) and ``variable`` is ``"yaw_deg"``; the window is
+    the range of yaws around 0 where >= 95 % of trials succeed.
+    """
+    if not isinstance(trials, int) or trials < 1:
+        raise GripAlignError(f"trials: expected a positive integer, got {trials!r}")
+    yaws = (np.arange(-20.0, 20.001, 2.5) if yaws_deg is None
+            else np.asarray(yaws_deg, float))
+    if yaws.ndim != 1 or yaws.size == 0 or not np.all(np.isfinite(yaws)) or np.any(
+            np.abs(yaws) >= 60):
+        raise GripAlignError("yaws_deg: expected finite angles below 60 degrees")
+    procs = os.cpu_count() or 1 if processes is None else int(processes)
+    rng = np.random.default_rng(seed)
+    fr = [draw_friction(problem, rng) for _ in range(trials)]
+    tasks = [(float(offset_mm), ms, mt, float(y)) for y in yaws for ms, mt in fr]
+    opts = dict(sim_options, engine="mujoco3d")
+    t0 = time.perf_counter()
+    res = run_tasks(design, tasks, processes=procs, options=opts, progress=progress,
+                    desc="yaw sweep (mujoco3d)")
+    wall = time.perf_counter() - t0
+    K = yaws.size
+    counts = {o: np.zeros(K, int) for o in OUTCOMES}
+    settled = np.zeros(K, int)
+    theta = np.zeros((K, trials))
+    for i, (outcome, ok, th, _) in enumerate(res):
+        k, j = divmod(i, trials)
+        counts[outcome][k] += 1
+        settled[k] += bool(ok)
+        theta[k, j] = th
+    rate = counts["success"] / trials
+    return SweepResult(yaws, trials, counts, settled, theta, simulated_window(yaws, rate),
+                       simulated_window(yaws, settled / trials), "mujoco3d", wall,
+                       float(np.mean([r[3] for r in res])), procs, variable="yaw_deg")
