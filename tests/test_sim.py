@@ -314,3 +314,26 @@ def test_engines_agree_on_fig12_offsets():
         assert a.outcome == b.outcome == outcome
         assert a.final_theta_deg == pytest.approx(b.final_theta_deg, abs=0.1)
         assert a.p_lift_mm == pytest.approx(b.p_lift_mm, abs=0.02)
+
+
+def test_3d_model_at_zero_yaw_matches_the_planar_engines():
+    """Experiment 2's 3D model: at yaw 0 it is the planar problem (same stall angles)."""
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    for delta in (-1.0, 0.0):
+        a = simulate(p, d, offset_mm=delta, mu_s=0.1, mu_t=0.05, engine="mujoco")
+        b = simulate(p, d, offset_mm=delta, mu_s=0.1, mu_t=0.05, engine="mujoco3d",
+                     engine_options={"yaw_deg": 0.0})
+        assert a.outcome == b.outcome
+        assert a.final_theta_deg == pytest.approx(b.final_theta_deg, abs=0.1)
+    # a yawed gripper still aligns Fig. 12 at 5 degrees (the paper: all 50 up to 10)
+    r = simulate(p, d, mu_s=0.1, mu_t=0.05, engine="mujoco3d", engine_options={"yaw_deg": 5.0})
+    assert r.outcome == "success"
+
+
+def test_cli_yaw(capsys):
+    from gripalign_opt.cli import main
+
+    assert main(["simulate", "--example", "fig12", "--yaw", "3", "--mu-s", "0.1",
+                 "--mu-t", "0.05"]) == 0
+    assert "yaw +3.0°" in capsys.readouterr().out

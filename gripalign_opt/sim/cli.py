@@ -29,6 +29,8 @@ def add_subcommands(sub) -> None:
     p.add_argument("--mu-t", type=float, help="part-tip friction (default: drawn in bounds)")
     p.add_argument("--seed", type=int, default=0, help="seed of the friction draw")
     p.add_argument("--animate", metavar="OUT.gif", help="write an animation of the trial")
+    p.add_argument("--yaw", type=float, metavar="DEG",
+                   help="gripper yaw error, deg (Experiment 2: the 3D MuJoCo model)")
 
     p = sub.add_parser("sweep", help="simulate the paper's Experiment 1 (Fig. 16)")
     _design_args(p)
@@ -39,6 +41,8 @@ def add_subcommands(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the friction draws")
     p.add_argument("-o", "--output", metavar="PLOT", help="write the Fig. 16 plot (png/pdf/svg)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--yaws", type=float, nargs=3, metavar=("LO", "HI", "STEP"),
+                   help="sweep the gripper yaw error instead, deg (Experiment 2, 3D MuJoCo)")
 
 
 def _design(args):
@@ -53,9 +57,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .core import simulate
 
     d = _design(args)
-    r = simulate(d.problem, d, offset_mm=args.offset, engine=args.engine, mu_s=args.mu_s,
+    engine, eo = args.engine, None
+    if args.yaw is not None:
+        engine, eo = "mujoco3d", {"yaw_deg": args.yaw}
+    r = simulate(d.problem, d, offset_mm=args.offset, engine=engine, mu_s=args.mu_s,
                  mu_t=args.mu_t, seed=args.seed, tip_radius=args.tip_radius,
-                 trajectory=bool(args.animate))
+                 trajectory=bool(args.animate), engine_options=eo)
     if args.animate:
         from .plots import animate_trial
 
@@ -66,7 +73,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     else:
         print(f"{d.problem.name}, design ({d.method}), offset {args.offset:+.2f} mm, "
-              f"{args.engine}, mu_s = {r.mu_s:.4f}, mu_t = {r.mu_t:.4f}")
+              + (f"yaw {args.yaw:+.1f}°, " if args.yaw is not None else "")
+              + f"{engine}, mu_s = {r.mu_s:.4f}, mu_t = {r.mu_t:.4f}")
         st = "never" if r.stall_time_s is None else f"at t = {r.stall_time_s:.2f} s"
         print(f"  outcome: {r.outcome}")
         print(f"  jaws stalled {st}, theta = {r.final_theta_deg:.2f}° "
@@ -83,7 +91,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from ..offset import offset_window
-    from .sweep import default_offsets, sweep
+    from .sweep import default_offsets, sweep, yaw_sweep
 
     d = _design(args)
     offs = default_offsets(*args.offsets)
@@ -91,6 +99,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise GripAlignError(f"--trials: must be >= 1, got {args.trials}")
     if args.processes < 1:
         raise GripAlignError(f"--processes: must be >= 1, got {args.processes}")
+    if args.yaws is not None:
+        res = yaw_sweep(d.problem, d, yaws_deg=default_offsets(*args.yaws), trials=args.trials,
+                        processes=args.processes, progress=not args.no_progress,
+                        seed=args.seed, tip_radius=args.tip_radius)
+        if args.output:
+            import matplotlib
+
+            matplotlib.use("Agg")  # the CLI writes files only
+            from .plots import plot_sweep
+
+            ax = plot_sweep(res)
+            ax.set_xlabel("gripper yaw error (deg)")
+            ax.figure.tight_layout()
+            ax.figure.savefig(args.output, dpi=120)
+        if args.json:
+            print(json.dumps(res.to_dict(), indent=2))
+        else:
+            print(f"{d.problem.name}, design ({d.method}): simulated Experiment 2 (yaw)")
+            print(res.table())
+        return 0
     res = sweep(d.problem, d, offsets=offs, trials=args.trials, engine=args.engine,
                 processes=args.processes, progress=not args.no_progress, seed=args.seed,
                 tip_radius=args.tip_radius)
