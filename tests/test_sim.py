@@ -337,3 +337,18 @@ def test_cli_yaw(capsys):
     assert main(["simulate", "--example", "fig12", "--yaw", "3", "--mu-s", "0.1",
                  "--mu-t", "0.05"]) == 0
     assert "yaw +3.0°" in capsys.readouterr().out
+
+
+def test_sweep_rejects_bad_input():
+    from gripalign_opt.sim.sweep import sweep
+
+    p = load_problem("fig11")
+    d = example_design("fig12")
+    with pytest.raises(GripAlignError, match="trials"):
+        sweep(p, d, trials=0, progress=False)
+    with pytest.raises(GripAlignError, match="offsets"):
+        sweep(p, d, offsets=[], trials=1, progress=False)
+    with pytest.raises(GripAlignError, match="processes"):
+        sweep(p, d, offsets=[0.0], trials=1, processes=0, progress=False)
+    with pytest.raises(GripAlignError, match="another problem"):
+        sweep(load_problem("lever"), d, offsets=[0.0], trials=1, progress=False)

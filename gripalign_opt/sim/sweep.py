@@ -230,7 +230,9 @@ def sweep(problem: Problem, design: Design, *, offsets: Sequence[float] | None =
     offs = default_offsets() if offsets is None else np.asarray(offsets, float)
     if offs.ndim != 1 or offs.size == 0 or not np.all(np.isfinite(offs)):
         raise GripAlignError("offsets: expected a non-empty list of finite numbers (mm)")
-    procs = os.cpu_count() or 1 if processes is None else int(processes)
+    procs = (os.cpu_count() or 1) if processes is None else int(processes)
+    if procs < 1:
+        raise GripAlignError(f"processes: expected a positive integer, got {processes!r}")
     rng = np.random.default_rng(seed)
     fr = [draw_friction(problem, rng) for _ in range(trials)]
     tasks = [(float(d), ms, mt) for d in offs for ms, mt in fr]
@@ -271,7 +273,7 @@ def yaw_sweep(problem: Problem, design: Design, *, yaws_deg: Sequence[float] | N
     if yaws.ndim != 1 or yaws.size == 0 or not np.all(np.isfinite(yaws)) or np.any(
             np.abs(yaws) >= 60):
         raise GripAlignError("yaws_deg: expected finite angles below 60 degrees")
-    procs = os.cpu_count() or 1 if processes is None else int(processes)
+    procs = (os.cpu_count() or 1) if processes is None else int(processes)
     rng = np.random.default_rng(seed)
     fr = [draw_friction(problem, rng) for _ in range(trials)]
     tasks = [(float(offset_mm), ms, mt, float(y)) for y in yaws for ms, mt in fr]
