@@ -168,7 +168,8 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
         The task and the jaw design (contacts at theta_d, canonical frame).
     offset_mm : float
         Height offset delta of the whole gripper (mm).
-    engine : {"pymunk", "mujoco"}
+    engine : {"pymunk", "mujoco", "mujoco3d"}
+        "mujoco3d" is the 3D model of Experiment 2 (give ``engine_options={"yaw_deg": ...}``).
     mu_s, mu_t : float, optional
         Part-table and part-tip friction; each one not given is drawn uniformly inside the
         problem's bounds from ``seed``.
@@ -201,6 +202,8 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
     if engine not in _ALL_ENGINES:
         raise GripAlignError(f"engine: expected one of {', '.join(_ALL_ENGINES)}, "
                              f"got {engine!r}")
+    if design.problem is not problem and design.problem.to_dict() != problem.to_dict():
+        raise GripAlignError("design: it belongs to another problem than the one given")
     rng = np.random.default_rng(seed)
     ds, dt_ = draw_friction(problem, rng)
     mu_s = ds if mu_s is None else mu_s
