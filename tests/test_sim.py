@@ -352,3 +352,29 @@ def test_sweep_rejects_bad_input():
         sweep(p, d, offsets=[0.0], trials=1, processes=0, progress=False)
     with pytest.raises(GripAlignError, match="another problem"):
         sweep(load_problem("lever"), d, offsets=[0.0], trials=1, progress=False)
+
+
+def test_wedge_jam_the_certificate_misses():
+    """A certified design that jams at high friction: the jam angle is where a wedged,
+    sticking equilibrium of A, A', P exists (an LP over the full friction cones), which the
+    rolling condition (15) -- one sliding mode -- does not rule out."""
+    from pathlib import Path
+
+    from gripalign_opt import certify, load_design
+    from gripalign_opt.sim.validate import wedge_equilibrium
+
+    d = load_design(Path(__file__).parent / "data" / "sim_wedge_design.json")
+    p = d.problem
+    assert certify(p, d, window=False).valid
+    angles = np.arange(0.5, 30.0, 0.5)
+    wedged = [t for t in angles if wedge_equilibrium(p, d, t, 0.24, 0.151)]
+    assert wedged and min(wedged) == pytest.approx(6.5) and max(wedged) == pytest.approx(9.5)
+    assert not any(wedge_equilibrium(p, d, t, 0.0, 0.151) for t in angles)
+    r = simulate(p, d, mu_s=0.24, mu_t=0.151)
+    assert r.outcome == "jam" and min(wedged) - 0.5 <= r.final_theta_deg <= max(wedged) + 0.5
+    assert simulate(p, d, mu_s=0.0, mu_t=0.151).outcome == "success"
+    # the paper's design has no wedge anywhere on its way, even at the friction corner
+    p11, d12 = load_problem("fig11"), example_design("fig12")
+    f = p11.friction
+    assert not any(wedge_equilibrium(p11, d12, t, f.mu_s_max, f.mu_t_max)
+                   for t in np.arange(0.5, 25.0, 0.5))

@@ -356,3 +356,49 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+
+def wedge_equilibrium(problem: Problem, design: Design, theta_deg: float, mu_s: float,
+                      mu_t: float, *, push_weights: float = 10.0) -> bool:
+    """Whether A, A' and P can hold the part still at ``theta_deg`` (a wedge, a jam).
+
+    A linear feasibility problem: forces anywhere inside the three friction cones (A and A'
+    with ``mu_t``, P with ``mu_s``), A' pushing horizontally with ``push_weights`` part
+    weights, in equilibrium with the weight.  The rolling condition (15) checks one sliding
+    mode (forces on given cone edges); this checks that no sticking, wedged equilibrium
+    exists -- the jam the simulation finds at high friction (formulations/simulation.md).
+    """
+    from scipy.optimize import linprog
+
+    from ..geometry import chord, com_position, rotated_vertices
+
+    th = math.radians(theta_deg)
+    h = design.heights
+    V = rotated_vertices(problem, th)[0]
+    ch = chord(problem, th, h["d_A"])
+    chp = chord(problem, th, h["d_A_prime"])
+    eA, eAp = int(ch.edge_right[0]), int(chp.edge_left[0])
+    if eA < 0 or eAp < 0:
+        return False
+
+    def inward(e: int) -> np.ndarray:
+        t = V[(e + 1) % len(V)] - V[e]
+        t = t / np.hypot(*t)
+        return np.array([-t[1], t[0]])
+
+    contacts = [(np.array([ch.x_right[0], h["d_A"]]), inward(eA), mu_t),
+                (np.array([chp.x_left[0], h["d_A_prime"]]), inward(eAp), mu_t),
+                (V[0], np.array([0.0, 1.0]), mu_s)]
+    cols = []
+    for q, n, mu in contacts:
+        t = np.array([-n[1], n[0]])
+        for f in (n + mu * t, n - mu * t):
+            cols.append([f[0], f[1], q[0] * f[1] - q[1] * f[0]])
+    M = np.array(cols).T
+    c = com_position(problem, np.array([th]))[0]
+    weight = np.array([0.0, -1.0, -c[0]])
+    push = np.zeros(6)
+    push[2:4] = M[0, 2:4]       # horizontal component of the A' force
+    r = linprog(np.zeros(6), A_eq=np.vstack([M, push]),
+                b_eq=np.concatenate([-weight, [push_weights]]), bounds=[(0, None)] * 6)
+    return r.status == 0
