@@ -334,6 +334,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--designs", type=int, default=200, help="random certified designs")
     ap.add_argument("--trials", type=int, default=10, help="trials per offset (windows)")
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--engine", choices=("pymunk", "mujoco"), default="pymunk")
     ap.add_argument("--no-windows", action="store_true")
     ap.add_argument("--no-random", action="store_true")
     ap.add_argument("-o", "--output", help="write the full comparison as JSON")
@@ -342,9 +343,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     trials = 3 if a.quick else a.trials
     wins = [] if a.no_windows else compare_windows(
         embedded_items(k=4 if a.quick else 6)[: 2 if a.quick else None],
-        trials=trials, processes=a.processes)
+        trials=trials, processes=a.processes, engine=a.engine)
     rand = None if a.no_random else compare_random(n, processes=a.processes,
-                                                   n_uncertified=10 if a.quick else 50)
+                                                   n_uncertified=10 if a.quick else 50,
+                                                   engine=a.engine)
     print(report(wins, rand))
     if a.output:
         with open(a.output, "w", encoding="utf-8") as fh:
