@@ -17,6 +17,7 @@ from .sampler import SampleResult, SamplerStats, sample_designs
 from .tradeoffs import AlignabilityMap, ParetoFront, alignability_map, pareto_front
 from . import plots  # figures; matplotlib is imported only when one is drawn
 from .export import export_jaws
+from .sim import SimResult, simulate
 
 __all__ = [
     "AlignabilityMap",
@@ -35,6 +36,7 @@ __all__ = [
     "Problem",
     "SampleResult",
     "SamplerStats",
+    "SimResult",
     "alignability_map",
     "certify",
     "certify_many",
@@ -51,6 +53,7 @@ __all__ = [
     "pareto_front",
     "plots",
     "sample_designs",
+    "simulate",
 ]
 
 __version__ = "0.1.0"

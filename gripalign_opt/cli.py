@@ -78,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
 
     from .cli_viz import add_parsers as add_viz_parsers  # plot, export
     add_viz_parsers(sub)
+    from .sim.cli import add_subcommands  # physics check (issue 5): simulate, sweep
+    add_subcommands(sub)
     return ap
 
 
@@ -372,6 +374,10 @@ _COMMANDS = {"parts": _cmd_parts, "info": _cmd_info, "check": _cmd_check,
 from .cli_viz import COMMANDS as _VIZ_COMMANDS  # noqa: E402  (plot, export)
 
 _COMMANDS.update(_VIZ_COMMANDS)
+
+from .sim.cli import COMMANDS as _SIM_COMMANDS  # noqa: E402  (simulate, sweep)
+
+_COMMANDS.update(_SIM_COMMANDS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
