@@ -238,6 +238,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
 
     if args.k < 1:
         raise GripAlignError(f"--k: must be >= 1, got {args.k}")
+    if args.top < 0:
+        raise GripAlignError(f"--top: must be >= 0, got {args.top}")
     problem = load_problem(args.part)
     res = optimize_design(problem)
     sres = None

@@ -281,7 +281,7 @@ def test_console_script(tmp_path):
 # ---------------------------------------------------------------- design (sampler)
 def test_design_sample_table_json_and_output(tmp_path, capsys):
     out = tmp_path / "sols.json"
-    code = cli.main(["design", "--k", "3", "--no-progress", "-o", str(out)])
+    code = cli.main(["design", "--method", "sample", "--k", "3", "--no-progress", "-o", str(out)])
     text = capsys.readouterr().out
     assert code == 0
     assert "solutions" in text and "best design (certified valid)" in text
@@ -293,7 +293,8 @@ def test_design_sample_table_json_and_output(tmp_path, capsys):
     one.write_text(json.dumps(data[0]))
     assert cli.main(["check", str(one), "--no-window"]) == 0
     capsys.readouterr()
-    assert cli.main(["design", "--k", "3", "--json", "--no-progress", "--no-rank"]) == 0
+    assert cli.main(["design", "--method", "sample", "--k", "3", "--json", "--no-progress",
+                     "--no-rank"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["success"] and res["stats"]["solutions"] == len(res["designs"])
 
@@ -303,8 +304,45 @@ def test_design_no_solution_exits_1(tmp_path, capsys):
     part.write_text(
         'vertices = [[0, 0], [51.2, 0], [64.1, 57.2], [37.5, 96.2], [-32.2, 44.6]]\n'
         'com = [21.9, 42.3]\ntheta_d_deg = 30.0\n')
-    assert cli.main(["design", str(part), "--k", "2", "--no-progress", "--no-rank"]) == 1
+    assert cli.main(["design", str(part), "--method", "sample", "--k", "2", "--no-progress",
+                     "--no-rank"]) == 1
     assert "no solution" in capsys.readouterr().out
+    assert cli.main(["design", str(part)]) == 1
+    assert "no design: theta_d is not below theta_C" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------- design (optimiser)
+def test_design_optimize_table_output_and_json(tmp_path, capsys):
+    out = tmp_path / "opt.json"
+    assert cli.main(["design", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "optimised design" in text and "certified VALID" in text and "offset window" in text
+    for role in ("A", "A_prime", "B", "B_prime"):
+        assert role in text
+    # the written design is a design file that check accepts, with the same window
+    data = json.loads(out.read_text())
+    assert data["method"] == "optimize" and data["certificate"]["valid"]
+    assert cli.main(["check", str(out)]) == 0
+    chk = capsys.readouterr().out
+    lo, hi = data["certificate"]["offset_window_mm"]
+    assert f"[{lo:.2f}, {hi:.2f}]" in chk
+    assert cli.main(["design", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["success"] and res["design"]["certificate"]["valid"]
+
+
+def test_design_both_compare_and_map(capsys):
+    assert cli.main(["design", "--method", "both", "--k", "3", "--no-progress"]) == 0
+    text = capsys.readouterr().out
+    assert "optimised design" in text and "sampler k = 3" in text and "half-width: x" in text
+    assert cli.main(["compare", "--ks", "3", "--json", "--no-progress"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert [r["method"] for r in rows] == ["optimise", "sample"] and rows[1]["k"] == 3
+    assert cli.main(["map", "--n", "2", "--json", "--no-progress"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert len(m["theta_d_deg"]) == 2 and m["half_width_mm"][0] > 0
+    # the second angle (2/3 of theta_l) is past theta_C: no design, and it says why
+    assert m["half_width_mm"][1] == 0 and "theta_C" in m["limiting"][1]
 
 
 @pytest.mark.parametrize("argv", [["design", "--k", "0"], ["design", "nope"],
