@@ -13,15 +13,15 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .accessibility import gap_grid
+from .accessibility import _rate, gap
 from .closure import signed_minors
 from .design import ROLES, Design
 from .errors import GripAlignError
-from .geometry import chord, rotated_vertices, theta_T, vertex_functions
+from .geometry import _chord_from, chord, rotated_vertices, theta_T, vertex_functions
 from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, offset_window,
-                     theta_grid, window_batch)
+                     theta_grid)
 from .problem import Problem
-from .toppling import pushing_slack, theta_E, toppling_slacks_grid
+from .toppling import pushing_slack, theta_E_many, toppling_slacks_grid
 
 __all__ = ["Condition", "OffsetOutcome", "Certificate", "certify", "certify_many", "offset_response",
            "offset_window", "DEFAULT_RESOLUTION_DEG"]
@@ -128,8 +128,9 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     out: dict[str, tuple[np.ndarray, np.ndarray | None]] = {}
     out["pushing phase"] = (np.asarray(pushing_slack(problem, dAp, friction)), np.zeros(N))
     uniq, inv = np.unique(dAp, return_inverse=True)
+    inv = inv.reshape(-1)
     tT = np.array([theta_T(problem, float(u)) for u in uniq])[inv]
-    tE = np.array([theta_E(problem, float(u), friction) for u in uniq])[inv]
+    tE = theta_E_many(problem, uniq, friction)[inv]
     out["theta_d < theta_T"] = (np.degrees(tT - td), None)
     out["theta_d < theta_E"] = (np.degrees(tE - td), None)
     T = theta.size
@@ -153,6 +154,19 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     return out
 
 
+def _chord_ends(problem: Problem, theta: np.ndarray, h: np.ndarray, side: str
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Chord end x (mm) and its theta-rate (mm/rad) at heights ``h`` (U,) on the grid: (U, T)."""
+    V = rotated_vertices(problem, theta)[None]
+    hh = np.broadcast_to(h[:, None], (h.size, theta.size))
+    c = _chord_from(problem, V, hh)
+    x, e = (c.x_right, c.edge_right) if side == "right" else (c.x_left, c.edge_left)
+    return x, _rate(problem, V[0], theta, hh, e)
+
+
+_ACCESS_CHUNK = 2_000_000  # elements (rows x angles) per block of the accessibility checks
+
+
 def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
                        offset: np.ndarray, side: str, theta: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -160,16 +174,77 @@ def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
 
     ``side`` "right" for B (driven by A), "left" for B' (driven by A').  The slack is the
     smallest gap / remaining rotation before theta_d, and the closing rate at theta_d.
+    The chord ends are evaluated once per distinct height and gathered, in blocks of
+    bounded size; the numbers are those of :func:`~gripalign_opt.accessibility.gap_grid`.
     """
-    N = d_drive.size
+    N, T = d_drive.size, theta.size
     td = problem.theta_d
-    gap, rate = gap_grid(problem, theta, d_drive, d_fix, offset, side, rates=True)
+    hs, inv = np.unique(np.concatenate([d_drive, d_fix]), return_inverse=True)
+    inv = inv.reshape(-1)
+    idd, idf = inv[:N], inv[N:]
+    x, r = _chord_ends(problem, theta, hs, side)
+    slack = np.empty(N)
+    at = np.empty(N)
+    paper = np.empty(N, dtype=bool)
     with np.errstate(invalid="ignore"):
-        allv = np.concatenate([gap[:, :-1] / (td - theta[:-1]), -rate[:, -1:]], axis=1)
-    allv = np.where(np.isnan(allv), -np.inf, allv)
-    j = np.argmin(allv, axis=1)
-    slack = math.radians(1.0) * allv[np.arange(N), j]
-    return slack, np.degrees(theta[j]), np.all(rate < 0, axis=1)
+        remaining = td - theta[:-1]
+    step = max(1, _ACCESS_CHUNK // T)
+    for a in range(0, N, step):
+        b = min(N, a + step)
+        g = gap(x[idd[a:b]], x[idf[a:b]], offset[a:b, None], side)
+        rate = r[idd[a:b]] - r[idf[a:b]] if side == "right" else r[idf[a:b]] - r[idd[a:b]]
+        with np.errstate(invalid="ignore"):
+            allv = np.concatenate([g[:, :-1] / remaining, -rate[:, -1:]], axis=1)
+        allv = np.where(np.isnan(allv), -np.inf, allv)
+        j = np.argmin(allv, axis=1)
+        slack[a:b] = math.radians(1.0) * allv[np.arange(b - a), j]
+        at[a:b] = np.degrees(theta[j])
+        paper[a:b] = np.all(rate < 0, axis=1)
+    return slack, at, paper
+
+
+def _wrench_columns(problem: Problem, P: np.ndarray, E: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Wrench columns ``(n_x, n_z, tau)`` of contacts at theta_d: points ``P`` (..., 2),
+    0-based edges ``E`` (...).  Torques divided by the characteristic length."""
+    V = rotated_vertices(problem, problem.theta_d)[0]
+    ev = np.roll(V, -1, axis=0) - V
+    nrm = np.stack([-ev[:, 1], ev[:, 0]], axis=1) / problem.lengths[:, None]  # inward normals
+    n = nrm[E]
+    c, s_ = math.cos(problem.theta_d), math.sin(problem.theta_d)
+    com = np.array([c * problem.com[0] - s_ * problem.com[1], s_ * problem.com[0] + c * problem.com[1]])
+    r = P - com
+    tau = (r[..., 0] * n[..., 1] - r[..., 1] * n[..., 0]) / problem.char_length
+    return n[..., 0], n[..., 1], tau
+
+
+def _det3(x, y, z) -> np.ndarray:
+    """det of the 3 x 3 matrix with columns x, y, z (each a triple of arrays)."""
+    return (x[0] * (y[1] * z[2] - z[1] * y[2]) - y[0] * (x[1] * z[2] - z[1] * x[2])
+            + z[0] * (x[1] * y[2] - y[1] * x[2]))
+
+
+def _closure_columns(cA, cAp, cB, cBp) -> tuple[np.ndarray, np.ndarray]:
+    """Form closure from the four wrench columns (triples of broadcastable arrays).
+
+    The signed minors ``lam_k = (-1)^k det(W without column k)`` written out, so that the
+    judge and the sampler's vectorised search do the same arithmetic element by element
+    whatever the batch shape.  Returns (ok, margin) as :func:`_closure_arrays`.
+    """
+    lam = (_det3(cAp, cB, cBp), -_det3(cA, cB, cBp), _det3(cA, cAp, cBp), -_det3(cA, cAp, cB))
+    scale = 1.0
+    for i in range(3):
+        scale = scale * np.sqrt(cA[i] * cA[i] + cAp[i] * cAp[i] + cB[i] * cB[i] + cBp[i] * cBp[i])
+    tot = lam[0] + lam[1] + lam[2] + lam[3]
+    big = np.maximum(np.maximum(np.abs(lam[0]), np.abs(lam[1])),
+                     np.maximum(np.abs(lam[2]), np.abs(lam[3])))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = [l_ / tot for l_ in lam]
+        ok = (big > 1e-9 * scale) & (tot != 0)
+        for q in rel:
+            ok = ok & (q > 1e-9)
+        mn = np.minimum(np.minimum(rel[0], rel[1]), np.minimum(rel[2], rel[3]))
+    return ok, np.where(ok, mn, 0.0)
 
 
 def _closure_arrays(problem: Problem, P: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -179,23 +254,9 @@ def _closure_arrays(problem: Problem, P: np.ndarray, E: np.ndarray) -> tuple[np.
     Returns (ok, margin) with margin = min(lam) / sum(lam), the Trinkle LP's value when
     rank W = 3 (tests/test_closure.py), 0 where there is no form closure.
     """
-    V = rotated_vertices(problem, problem.theta_d)[0]
-    ev = np.roll(V, -1, axis=0) - V
-    nrm = np.stack([-ev[:, 1], ev[:, 0]], axis=1) / problem.lengths[:, None]  # inward normals
-    n = nrm[E]                                                                 # (N, 4, 2)
-    c, s_ = math.cos(problem.theta_d), math.sin(problem.theta_d)
-    com = np.array([c * problem.com[0] - s_ * problem.com[1], s_ * problem.com[0] + c * problem.com[1]])
-    r = P - com
-    tau = (r[..., 0] * n[..., 1] - r[..., 1] * n[..., 0]) / problem.char_length
-    W = np.stack([n[..., 0], n[..., 1], tau], axis=-2)                         # (N, 3, 4)
-    lam = signed_minors(W)
-    norms = np.linalg.norm(W, axis=-1)
-    scale = np.prod(norms, axis=-1)
-    tot = lam.sum(axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rel = lam / tot[:, None]
-        ok = (np.max(np.abs(lam), axis=-1) > 1e-9 * scale) & (tot != 0) & np.all(rel > 1e-9, axis=-1)
-    return ok, np.where(ok, rel.min(axis=-1), 0.0)
+    nx, nz, tau = _wrench_columns(problem, P, E)
+    cols = [(nx[:, k], nz[:, k], tau[:, k]) for k in range(4)]
+    return _closure_columns(*cols)
 
 
 def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
@@ -229,11 +290,152 @@ def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT
                         friction=friction)[0]
 
 
-def _unique_rows(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique rows of the stacked columns and the inverse index."""
-    M = np.column_stack(cols)
-    u, inv = np.unique(M, axis=0, return_inverse=True)
-    return u, inv.reshape(-1)
+def _ids(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ids of the distinct rows of the stacked columns: (first row of each id, inverse).
+
+    Exact: each column is replaced by the index of its value among the column's distinct
+    values, and the indices are combined pairwise, so no float is ever rounded.
+    """
+    key = np.zeros(cols[0].size, dtype=np.int64)
+    for c in cols:
+        _, v = np.unique(c, return_inverse=True)
+        v = v.reshape(-1).astype(np.int64)
+        _, key = np.unique(key * (int(v.max()) + 1 if v.size else 1) + v, return_inverse=True)
+        key = key.reshape(-1).astype(np.int64)
+    _, first = np.unique(key, return_index=True)
+    return first, key
+
+
+_DETAILS = {"pushing phase": "A' slides the part without tipping it over v2",
+            "toppling (15)": "A above the rolling function",
+            "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n"}
+_MM_CONDITIONS = ("clearance epsilon", "tips above table", "pushing phase", "toppling (15)",
+                  "toppling (16)", "A' on e_n")
+
+
+class _Verdicts:
+    """The judge's findings on N designs of one problem, as arrays.
+
+    Condition values that depend on a toppling pair or a fixturing tip only are stored
+    once per distinct pair / tip (``inv_*`` maps a design to them); a :class:`Certificate`
+    is built only when asked for (:meth:`certificate`), so judging a million designs needs
+    a few arrays, not a million objects.  ``valid``, ``margin_mm``, ``closure_margin``
+    (N,) are the certificate fields; ``window`` (lo, hi) is set by :meth:`add_windows`.
+    """
+
+    def __init__(self, problem: Problem, resolution_deg: float, **arrays: Any):
+        self.problem, self.resolution_deg = problem, resolution_deg
+        self.__dict__.update(arrays)
+        self.window: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __len__(self) -> int:
+        return self.valid.size
+
+    def half_width(self) -> np.ndarray:
+        """``max(0, min(-lo, hi))`` per design (mm); NaN without windows."""
+        if self.window is None:
+            return np.full(len(self), np.nan)
+        lo, hi = self.window
+        return np.maximum(0.0, np.minimum(-lo, hi))
+
+    def conditions(self, i: int) -> tuple[Condition, ...]:
+        p, td = self.problem, self.problem.theta_d
+        wrong = [r for r, ok in zip(("A", "A_prime", "B", "B_prime"), self.edges_ok[i]) if not ok]
+        conds = [Condition("contact edges", not wrong, 0.0 if not wrong else -1.0, "-", None,
+                           "A, B on visible edges; A' on e_n; B' on an invisible edge"
+                           + (f"; wrong: {', '.join(wrong)}" if wrong else "")),
+                 Condition("clearance epsilon", self.clear[i] >= -1e-9, self.clear[i], "mm",
+                           math.degrees(td), f"tightest: {ROLES[int(self.clear_role[i])]}"),
+                 Condition("tips above table", self.hmin[i] > 0, self.hmin[i], "mm", None)]
+        j = self.inv_p[i]
+        for name in _PAIR_CONDITIONS:
+            v, at = self.pc[name]
+            unit = "deg" if name.startswith("theta") else "mm"
+            conds.append(Condition(name, v[j] > 0, v[j], unit, None if at is None else at[j],
+                                   _DETAILS.get(name, "")))
+        for name, (v, at, _), jj in (("accessibility B", self.accB, self.inv_b[i]),
+                                     ("accessibility B'", self.accBp, self.inv_bp[i])):
+            conds.append(Condition(name, v[jj] > 0, v[jj], "mm/deg", at[jj],
+                                   "gap / remaining rotation stays positive until theta_d"))
+        conds.append(Condition("form closure", self.fc_ok[i], self.closure_margin[i], "-",
+                               math.degrees(td), "signed minors of the wrench matrix share one sign"))
+        return tuple(conds)
+
+    def certificate(self, i: int) -> Certificate:
+        p = self.problem
+        j = self.inv_p[i]
+        crit = {"theta_C": math.degrees(p.theta_C), "theta_l": math.degrees(p.theta_l),
+                "theta_T": math.degrees(self.pc["_theta_T"][0][j]),
+                "theta_E": math.degrees(self.pc["_theta_E"][0][j])}
+        paper = {"B": bool(self.accB[2][self.inv_b[i]]),
+                 "B_prime": bool(self.accBp[2][self.inv_bp[i]])}
+        win = None
+        if self.window is not None:
+            win = (float(self.window[0][i]), float(self.window[1][i]))
+        return Certificate(bool(self.valid[i]), self.conditions(i), float(self.margin_mm[i]),
+                           float(self.closure_margin[i]), win, crit, self.resolution_deg, paper)
+
+    def add_windows(self, friction: np.ndarray) -> None:
+        """Offset windows of the valid designs in one batch; ``(0, 0)`` for the others."""
+        from .offset import _window_arrays
+
+        N = len(self)
+        lo, hi = np.zeros(N), np.zeros(N)
+        idx = np.flatnonzero(self.valid)
+        if idx.size:
+            lo[idx], hi[idx] = _window_arrays(self.problem, self.H[idx], self.O[idx],
+                                              np.ones(idx.size, dtype=bool),
+                                              resolution_deg=self.resolution_deg,
+                                              friction=friction)
+        self.window = (lo, hi)
+
+
+def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
+           resolution_deg: float, friction: np.ndarray) -> _Verdicts:
+    """Every condition of the certificate for N designs given as arrays.
+
+    ``P`` (N, 4, 2) contact points at theta_d (mm), ``E`` (N, 4) their 0-based edges,
+    ``W`` (N, 4) their distances along the edges (mm), roles in ``ROLES`` order.
+    """
+    N = P.shape[0]
+    td = problem.theta_d
+    theta = theta_grid(td, resolution_deg)
+    fr = friction
+    H = P[..., 1]
+    O = np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+    first, inv_p = _ids(H[:, 0], H[:, 1])
+    pc = _pair_conditions(problem, H[first, 0], H[first, 1], theta, fr)
+    first_b, inv_b = _ids(H[:, 0], H[:, 2], O[:, 0])
+    accB = _access_conditions(problem, H[first_b, 0], H[first_b, 2], O[first_b, 0], "right", theta)
+    first_bp, inv_bp = _ids(H[:, 1], H[:, 3], O[:, 1])
+    accBp = _access_conditions(problem, H[first_bp, 1], H[first_bp, 3], O[first_bp, 1], "left",
+                               theta)
+    hs, hinv = np.unique(H, return_inverse=True)
+    hinv = hinv.reshape(N, 4)
+    ch = chord(problem, np.full(hs.size, td), hs)
+    e_right, e_left = ch.edge_right[hinv], ch.edge_left[hinv]
+    edges_ok = np.column_stack([e_right[:, 0] == E[:, 0], E[:, 1] == problem.n - 1,
+                                e_right[:, 2] == E[:, 2], e_left[:, 3] == E[:, 3]])
+    eps = problem.clearance
+    L = problem.lengths[E]
+    sl = np.minimum(W - eps, L - eps - W)                                   # (N, 4)
+    clear_role = np.argmin(sl, axis=1)
+    clear = sl[np.arange(N), clear_role]
+    hmin = H.min(axis=1)
+    fc_ok, fc_margin = _closure_arrays(problem, P, E)
+    ok = edges_ok.all(axis=1) & (clear >= -1e-9) & (hmin > 0) & fc_ok
+    for name in _PAIR_CONDITIONS:
+        ok &= pc[name][0][inv_p] > 0
+    ok &= (accB[0][inv_b] > 0) & (accBp[0][inv_bp] > 0)
+    # the smallest mm slack, in the certificate's order (NaN kept as Python's min keeps it)
+    margin = clear.copy()
+    for v in (hmin, pc["pushing phase"][0][inv_p], pc["toppling (15)"][0][inv_p],
+              pc["toppling (16)"][0][inv_p], pc["A' on e_n"][0][inv_p]):
+        margin = np.where(v < margin, v, margin)
+    return _Verdicts(problem, resolution_deg, valid=ok, margin_mm=margin,
+                     closure_margin=fc_margin, fc_ok=fc_ok, edges_ok=edges_ok, clear=clear,
+                     clear_role=clear_role, hmin=hmin, inv_p=inv_p, inv_b=inv_b, inv_bp=inv_bp,
+                     pc=pc, accB=accB, accBp=accBp, H=H, O=O)
 
 
 def certify_many(problem: Problem, designs: Sequence[Design], *,
@@ -253,81 +455,10 @@ def certify_many(problem: Problem, designs: Sequence[Design], *,
     if N == 0:
         return []
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
-    arr = [d.arrays() for d in designs]
-    H = np.array([a[0] for a in arr])
-    O = np.array([a[1] for a in arr])
-    td = problem.theta_d
-    theta = theta_grid(td, resolution_deg)
-
-    up, inv_p = _unique_rows(H[:, 0], H[:, 1])
-    pc = _pair_conditions(problem, up[:, 0], up[:, 1], theta, fr)
-    ub, inv_b = _unique_rows(H[:, 0], H[:, 2], O[:, 0])
-    accB = _access_conditions(problem, ub[:, 0], ub[:, 1], ub[:, 2], "right", theta)
-    ubp, inv_bp = _unique_rows(H[:, 1], H[:, 3], O[:, 1])
-    accBp = _access_conditions(problem, ubp[:, 0], ubp[:, 1], ubp[:, 2], "left", theta)
-    ch = chord(problem, np.full(4 * N, td), H.reshape(-1))
-    e_right, e_left = ch.edge_right.reshape(N, 4), ch.edge_left.reshape(N, 4)
-
-    details = {"pushing phase": "A' slides the part without tipping it over v2",
-               "toppling (15)": "A above the rolling function",
-               "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n"}
-    P = np.array([[[d.tips[r].x, d.tips[r].z] for r in ROLES] for d in designs])
-    E = np.array([[d.tips[r].edge - 1 for r in ROLES] for d in designs])
-    fc_ok, fc_margin = _closure_arrays(problem, P, E)
-    eps = problem.clearance
-    certs: list[Certificate] = []
-    partial = []
-    for i, d in enumerate(designs):
-        h = H[i]
-        conds: list[Condition] = []
-        vis_ok = {"A": int(e_right[i, 0]) + 1 == d.tips["A"].edge,
-                  "B": int(e_right[i, 2]) + 1 == d.tips["B"].edge,
-                  "A_prime": d.tips["A_prime"].edge == problem.n,
-                  "B_prime": int(e_left[i, 3]) + 1 == d.tips["B_prime"].edge}
-        wrong = [r for r, ok in vis_ok.items() if not ok]
-        conds.append(Condition("contact edges", not wrong, 0.0 if not wrong else -1.0, "-", None,
-                               "A, B on visible edges; A' on e_n; B' on an invisible edge"
-                               + (f"; wrong: {', '.join(wrong)}" if wrong else "")))
-        sl = {r: min(c.w - eps, problem.lengths[c.edge - 1] - eps - c.w) for r, c in d.tips.items()}
-        r_min = min(sl, key=sl.get)
-        conds.append(Condition("clearance epsilon", sl[r_min] >= -1e-9, sl[r_min], "mm",
-                               math.degrees(td), f"tightest: {r_min}"))
-        conds.append(Condition("tips above table", h.min() > 0, h.min(), "mm", None))
-        j = inv_p[i]
-        for name in _PAIR_CONDITIONS:
-            v, at = pc[name]
-            unit = "deg" if name.startswith("theta") else "mm"
-            conds.append(Condition(name, v[j] > 0, v[j], unit, None if at is None else at[j],
-                                   details.get(name, "")))
-        paper_access = {}
-        for name, role, (v, at, paper), jj in (("accessibility B", "B", accB, inv_b[i]),
-                                               ("accessibility B'", "B_prime", accBp, inv_bp[i])):
-            conds.append(Condition(name, v[jj] > 0, v[jj], "mm/deg", at[jj],
-                                   "gap / remaining rotation stays positive until theta_d"))
-            paper_access[role] = bool(paper[jj])
-        ok_fc, cm = bool(fc_ok[i]), float(fc_margin[i])
-        conds.append(Condition("form closure", ok_fc, cm, "-", math.degrees(td),
-                               "signed minors of the wrench matrix share one sign"))
-        valid = all(c.ok for c in conds)
-        margin = min(c.slack for c in conds if c.unit == "mm")
-        crit = {"theta_C": math.degrees(problem.theta_C), "theta_l": math.degrees(problem.theta_l),
-                "theta_T": math.degrees(pc["_theta_T"][0][j]),
-                "theta_E": math.degrees(pc["_theta_E"][0][j])}
-        partial.append((valid, tuple(conds), float(margin), float(cm), crit, paper_access, ok_fc))
-
-    wins: list[tuple[float, float] | None] = [None] * N
+    P = np.array([[[d.tips[r].x, d.tips[r].z] for r in ROLES] for d in designs], dtype=float)
+    E = np.array([[d.tips[r].edge - 1 for r in ROLES] for d in designs], dtype=int)
+    W = np.array([[d.tips[r].w for r in ROLES] for d in designs], dtype=float)
+    v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=fr)
     if window:
-        ok = np.array([p[0] for p in partial])
-        idx = np.flatnonzero(ok)
-        for i in np.flatnonzero(~ok):
-            wins[i] = (0.0, 0.0)
-        if idx.size:
-            lo, hi = window_batch(problem, [designs[i] for i in idx],
-                                  resolution_deg=resolution_deg, friction=fr,
-                                  closure_ok=np.ones(idx.size, dtype=bool))
-            for k, i in enumerate(idx):
-                wins[i] = (float(lo[k]), float(hi[k]))
-    for i, (valid, conds, margin, cm, crit, paper_access, _) in enumerate(partial):
-        certs.append(Certificate(valid, conds, margin, cm, wins[i], crit, resolution_deg,
-                                 paper_access))
-    return certs
+        v.add_windows(fr)
+    return [v.certificate(i) for i in range(N)]

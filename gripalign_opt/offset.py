@@ -290,13 +290,24 @@ def window_batch(problem: Problem, designs: list[Design], *,
 
     ``closure_ok`` (N,) may pass the designs' form-closure verdicts when known.
     """
-    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     H0 = np.array([d.arrays()[0] for d in designs])
     O = np.array([d.arrays()[1] for d in designs])
     ok = closure_ok if closure_ok is not None else np.array([_closure_ok(d) for d in designs])
+    return _window_arrays(problem, H0, O, ok, resolution_deg=resolution_deg, friction=friction,
+                          max_mm=max_mm)
+
+
+def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray, *,
+                   resolution_deg: float = DEFAULT_RESOLUTION_DEG,
+                   friction: np.ndarray | None = None, max_mm: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`window_batch` for designs given as heights ``H0`` (N, 4) and offsets ``O`` (N, 2)."""
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
         max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
-    return _WindowEngine(problem, H0, O, ok, resolution_deg, fr).windows(max_mm)
+    if H0.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).windows(max_mm)
 
 
 def offset_response(problem: Problem, design: Design, delta: float, *,

@@ -5,8 +5,10 @@ interior points ``w_m = eps + (L - 2 eps)(m + 1)/(k + 1)``, ``m = 0..k-1``; A' i
 on e_n, A and B on the edges visible at theta_d, B' on the invisible ones.  A tip's height
 is its sample point's height at theta_d.  Stages, as in the paper: toppling pairs
 (d_A', d_A) -> accessible fixturing tips for each -> form closure of each four-contact
-set.  Every solution is then judged by :func:`certify_many` (the one judge) and ranked by
-offset-window half-width, then ``margin_mm``, then ``closure_margin``.
+set.  Every solution is then judged by the one judge (the array form of
+:func:`certify_many`, in blocks of bounded size) and ranked by offset-window half-width,
+then ``margin_mm``, then ``closure_margin``; designs and certificates are built only when
+a user touches them (:class:`RankedDesigns`).
 
 Two implementations share the condition functions of the certificate: a plain-loop
 reference that follows the paper's steps one candidate at a time
@@ -18,20 +20,21 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass
+from collections.abc import Sequence
 from typing import Any, Callable
 
 import numpy as np
 
-from .certificate import (DEFAULT_RESOLUTION_DEG, Certificate, _access_conditions,
-                          _closure_arrays, _pair_conditions, _PAIR_CONDITIONS,
-                          certify_many)
+from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
+                          _closure_arrays, _closure_columns, _judge, _pair_conditions,
+                          _PAIR_CONDITIONS, _Verdicts, _wrench_columns)
 from .offset import theta_grid
 from .design import Contact, Design
 from .errors import GripAlignError
 from .geometry import rotated_vertices, visible_edges
 from .problem import Problem
 
-__all__ = ["SamplerStats", "SampleResult", "sample_points", "sample_designs"]
+__all__ = ["SamplerStats", "SampleResult", "RankedDesigns", "sample_points", "sample_designs"]
 
 STAGES = ("toppling pairs", "accessible B", "accessible B'", "form closure")
 
@@ -71,8 +74,9 @@ class SampleResult:
         ``"solved"``, ``"no solution"`` or ``"interrupted"`` (Ctrl-C: what was found).
     success : bool
         At least one certified solution.
-    designs : tuple of Design
-        All solutions, best first (ranked by half-width, margin_mm, closure_margin).
+    designs : RankedDesigns
+        All solutions, best first (ranked by half-width, margin_mm, closure_margin): a
+        read-only sequence of Design whose items are built on access.
     stats : SamplerStats
     message : str
         A sentence for the user (which stage emptied the set, when none is found).
@@ -81,7 +85,7 @@ class SampleResult:
     problem: Problem
     status: str
     success: bool
-    designs: tuple[Design, ...]
+    designs: "RankedDesigns"
     stats: SamplerStats
     implementation: str
     message: str = ""
@@ -149,6 +153,9 @@ def _pair_ok(pc: dict, n: int) -> np.ndarray:
 
 def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.ndarray,
           progress: Callable[[int], None] | None):
+    """The stages vectorised: all (A', A) pairs at once, the accessibility of every B and
+    B' for the A and A' that appear in a feasible pair, then form closure of each pair's
+    (B, B') grid in one broadcast call.  Returns the solutions as an (S, 4) index array."""
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     iAp, iA = (g.ravel() for g in np.meshgrid(np.arange(len(Ap)), np.arange(len(A)), indexing="ij"))
     pos = (A.z[iA] > 0) & (Ap.z[iAp] > 0)
@@ -159,41 +166,45 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     pairs = np.flatnonzero(feas)
     uA = np.unique(iA[pairs])
     uAp = np.unique(iAp[pairs])
-    # accessible B for each A that appears in a feasible pair
+    # accessible B for each A that appears in a feasible pair (likewise B' for A')
     gA, gB = (g.ravel() for g in np.meshgrid(uA, np.arange(len(B)), indexing="ij"))
     okB = (_access_conditions(problem, A.z[gA], B.z[gB], B.x[gB] - A.x[gA], "right", theta)[0] > 0) \
         & (B.z[gB] > 0)
-    accB = {a: gB[(gA == a) & okB] for a in uA}
+    okB = okB.reshape(uA.size, len(B))
+    accB = {int(a): np.flatnonzero(okB[r]) for r, a in enumerate(uA)}
     gAp, gBp = (g.ravel() for g in np.meshgrid(uAp, np.arange(len(Bp)), indexing="ij"))
     okBp = (_access_conditions(problem, Ap.z[gAp], Bp.z[gBp], Bp.x[gBp] - Ap.x[gAp], "left",
                                theta)[0] > 0) & (Bp.z[gBp] > 0)
-    accBp = {a: gBp[(gAp == a) & okBp] for a in uAp}
+    okBp = okBp.reshape(uAp.size, len(Bp))
+    accBp = {int(a): np.flatnonzero(okBp[r]) for r, a in enumerate(uAp)}
     if progress:
         progress(1)
-    # form closure of every (pair, B, B') combination
+    # form closure: the wrench column of every sample point once, then per feasible pair
+    # the (B, B') grid by broadcasting (the judge's arithmetic, element by element)
+    cols = {r: _wrench_columns(problem, np.column_stack([P.x, P.z]), P.edge)
+            for r, P in pts.items()}
     sols = []
-    checks = 0
+    checks = nB = nBp = 0
     for p in pairs:
-        a, ap = iA[p], iAp[p]
+        a, ap = int(iA[p]), int(iAp[p])
         bs, bps = accB[a], accBp[ap]
+        nB += bs.size
+        nBp += bps.size
         if not bs.size or not bps.size:
             continue
-        bb, bbp = (g.ravel() for g in np.meshgrid(bs, bps, indexing="ij"))
-        n = bb.size
-        checks += n
-        P = np.stack([np.broadcast_to([A.x[a], A.z[a]], (n, 2)),
-                      np.broadcast_to([Ap.x[ap], Ap.z[ap]], (n, 2)),
-                      np.column_stack([B.x[bb], B.z[bb]]),
-                      np.column_stack([Bp.x[bbp], Bp.z[bbp]])], axis=1)
-        E = np.column_stack([np.full(n, A.edge[a]), np.full(n, Ap.edge[ap]), B.edge[bb], Bp.edge[bbp]])
-        ok, _ = _closure_arrays(problem, P, E)
-        for j in np.flatnonzero(ok):
-            sols.append((int(a), int(ap), int(bb[j]), int(bbp[j])))
+        checks += bs.size * bps.size
+        ok, _ = _closure_columns(tuple(c[a] for c in cols["A"]),
+                                 tuple(c[ap] for c in cols["A_prime"]),
+                                 tuple(c[bs][:, None] for c in cols["B"]),
+                                 tuple(c[bps][None, :] for c in cols["B_prime"]))
+        jb, jbp = np.nonzero(ok)
+        if jb.size:
+            sols.append(np.column_stack([np.full(jb.size, a), np.full(jb.size, ap), bs[jb],
+                                         bps[jbp]]).astype(np.int32))
     if progress:
         progress(1)
-    nB = int(sum(accB[iA[p]].size for p in pairs))
-    nBp = int(sum(accBp[iAp[p]].size for p in pairs))
-    return sols, iA.size, int(feas.sum()), nB, nBp, checks
+    out = np.concatenate(sols) if sols else np.zeros((0, 4), dtype=np.int32)
+    return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks)
 
 
 def _pair_feasible(problem, A, Ap, a, ap, theta, fr) -> bool:
@@ -252,6 +263,100 @@ def _naive(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.
     return sols, tested, feasible, nB, nBp, checks
 
 
+_JUDGE_CHUNK = 200_000  # designs per block of the judge: bounds the memory of a run
+
+
+def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray, *,
+                     window: bool, resolution_deg: float, friction: np.ndarray,
+                     bar=None) -> list[_Verdicts]:
+    """The one judge on every sampled solution, in blocks: the certificate's conditions
+    (:func:`~gripalign_opt.certificate._judge`, what :func:`certify_many` runs) and, with
+    ``window``, the offset windows.  Returns one :class:`_Verdicts` per block."""
+    out = []
+    for a in range(0, sols.shape[0], _JUDGE_CHUNK):
+        P, E, W = _solution_arrays(pts, sols[a:a + _JUDGE_CHUNK])
+        v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=friction)
+        del P, E, W
+        if window:
+            v.add_windows(friction)
+        out.append(v)
+        if bar:
+            bar.update(1)
+    return out
+
+
+def _solution_arrays(pts: dict[str, _Points], sols: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contact points (S, 4, 2), 0-based edges (S, 4) and distances (S, 4) of solutions."""
+    S = sols.shape[0]
+    P = np.empty((S, 4, 2))
+    E = np.empty((S, 4), dtype=np.int64)
+    W = np.empty((S, 4))
+    for k, r in enumerate(("A", "A_prime", "B", "B_prime")):
+        idx = sols[:, k]
+        P[:, k, 0], P[:, k, 1] = pts[r].x[idx], pts[r].z[idx]
+        E[:, k], W[:, k] = pts[r].edge[idx], pts[r].w[idx]
+    return P, E, W
+
+
+class RankedDesigns(Sequence):
+    """The sampler's solutions, best first, as a read-only sequence of :class:`Design`.
+
+    A design (with its certificate) is built when it is accessed, so a run with millions
+    of solutions holds index arrays and the judge's arrays, not millions of objects.
+    ``half_width_mm``, ``margin_mm`` and ``closure_margin`` are the ranking figures as
+    arrays in rank order (``half_width_mm`` NaN when the run was not ranked by window).
+    """
+
+    def __init__(self, problem: Problem, pts: dict[str, _Points], sols: np.ndarray,
+                 verdicts: list[_Verdicts], order: np.ndarray, method: str):
+        self._problem, self._pts, self._sols = problem, pts, sols
+        self._verdicts, self._order, self._method = verdicts, order, method
+        self._starts = np.cumsum([0] + [len(v) for v in verdicts])
+
+        def cat(f):
+            arrs = [f(v) for v in verdicts]
+            return (np.concatenate(arrs) if arrs else np.zeros(0))[order]
+        self.half_width_mm = cat(lambda v: v.half_width())
+        self.margin_mm = cat(lambda v: v.margin_mm)
+        self.closure_margin = cat(lambda v: v.closure_margin)
+
+    def __len__(self) -> int:
+        return int(self._order.size)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[j] for j in range(*i.indices(len(self))))
+        n = len(self)
+        i = int(i)
+        if i < 0:
+            i += n
+        if not 0 <= i < n:
+            raise IndexError("design index out of range")
+        g = int(self._order[i])
+        c = int(np.searchsorted(self._starts, g, side="right") - 1)
+        a, ap, b, bp = (int(v) for v in self._sols[g])
+        d = _design(self._problem, self._pts, a, ap, b, bp, self._method)
+        return d.with_certificate(self._verdicts[c].certificate(g - int(self._starts[c])))
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, (tuple, list)) and not other:
+            return len(self) == 0
+        return self is other
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"<{len(self)} ranked designs>"
+
+    def tip_indices(self) -> np.ndarray:
+        """(S, 4) sample-point indices of the solutions in rank order (roles A, A', B, B')."""
+        return self._sols[self._order]
+
+
+_EMPTY = np.zeros((0, 4), dtype=np.int32)
+
+
 def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast",
                    rank: bool = True, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
                    progress: bool | None = None) -> SampleResult:
@@ -275,6 +380,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     Returns
     -------
     SampleResult
+        ``designs`` is a :class:`RankedDesigns` sequence (designs built on access).
         Ctrl-C stops the run cleanly; the result then holds what was certified so far
         (``status == "interrupted"``).
 
@@ -287,6 +393,8 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     """
     if implementation not in ("fast", "naive"):
         raise GripAlignError(f"implementation: must be 'fast' or 'naive', got {implementation!r}")
+    if not resolution_deg > 0:
+        raise GripAlignError(f"resolution_deg: must be > 0, got {resolution_deg}")
     t0 = time.perf_counter()
     pts = sample_points(problem, k)
     theta = theta_grid(problem.theta_d, resolution_deg)
@@ -300,46 +408,51 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
                                                   (lambda _: bar.update(1)) if bar else None)
     except KeyboardInterrupt:
         interrupted = True
-        sols, tested, feas, nB, nBp, checks = [], 0, 0, 0, 0, 0
+        sols, tested, feas, nB, nBp, checks = _EMPTY, 0, 0, 0, 0, 0
     finally:
         if bar:
             bar.close()
+    sols = np.asarray(sols, dtype=np.int32).reshape(-1, 4)
     method = f"sample k={k}"
-    designs = [_design(problem, pts, a, ap, b, bp, method) for a, ap, b, bp in sols]
-    certs: list[Certificate] = []
-    bar = _bar(progress and len(designs) > 200 if progress is not None else None, total=1,
-               desc=f"certifying and ranking {len(designs)} solutions")
-    if designs and not interrupted:
+    verdicts: list[_Verdicts] = []
+    n_chunks = -(-sols.shape[0] // _JUDGE_CHUNK)
+    bar = _bar(progress and sols.shape[0] > 200 if progress is not None else None,
+               total=n_chunks, desc=f"certifying and ranking {sols.shape[0]} solutions",
+               unit="block")
+    if sols.shape[0] and not interrupted:
+        kw = {"resolution_deg": resolution_deg, "friction": fr}
         try:
-            certs = certify_many(problem, designs, resolution_deg=resolution_deg, window=rank)
+            verdicts = _judge_solutions(problem, pts, sols, window=rank, bar=bar, **kw)
         except KeyboardInterrupt:
             interrupted = True
-            certs = certify_many(problem, designs, resolution_deg=resolution_deg, window=False)
+            verdicts = _judge_solutions(problem, pts, sols, window=False, **kw)
     if bar:
-        bar.update(1)
         bar.close()
-    judged = [d.with_certificate(c) for d, c in zip(designs, certs) if c.valid]
-    if len(judged) != len(certs):  # the pre-filter and the judge must agree
-        raise RuntimeError(f"sampler: {len(certs) - len(judged)} sampled solutions failed "
+    if not verdicts:
+        sols = _EMPTY
+    valid = np.concatenate([v.valid for v in verdicts]) if verdicts else np.zeros(0, bool)
+    if not valid.all():  # the pre-filter and the judge must agree
+        raise RuntimeError(f"sampler: {int((~valid).sum())} sampled solutions failed "
                            "certification (a bug: please report it)")
-    judged.sort(key=lambda d: (-_half(d.certificate), -d.certificate.margin_mm,
-                               -d.certificate.closure_margin))
+
+    def cat(f):
+        return np.concatenate([f(v) for v in verdicts]) if verdicts else np.zeros(0)
+    half = cat(lambda v: v.half_width() if v.window is not None else np.zeros(len(v)))
+    order = np.lexsort((-cat(lambda v: v.closure_margin), -cat(lambda v: v.margin_mm), -half))
+    designs = RankedDesigns(problem, pts, sols, verdicts, order, method)
+    n_sol = len(designs)
     counts = [("toppling pairs", feas), ("accessible B", nB), ("accessible B'", nBp),
-              ("form closure", len(judged))]
-    emptied = None if judged else next((name for name, c in counts if c == 0), None)
+              ("form closure", n_sol)]
+    emptied = None if n_sol else next((name for name, c in counts if c == 0), None)
     stats = SamplerStats(k, {r: len(p) for r, p in pts.items()}, tested, feas, nB, nBp, checks,
-                         len(judged), emptied, time.perf_counter() - t0, interrupted)
+                         n_sol, emptied, time.perf_counter() - t0, interrupted)
     if interrupted:
-        status, msg = "interrupted", f"interrupted: kept {len(judged)} certified solutions"
-    elif judged:
-        status, msg = "solved", f"{len(judged)} solutions"
+        status, msg = "interrupted", f"interrupted: kept {n_sol} certified solutions"
+    elif n_sol:
+        status, msg = "solved", f"{n_sol} solutions"
     else:
         status, msg = "no solution", _no_solution_message(emptied, stats)
-    return SampleResult(problem, status, bool(judged), tuple(judged), stats, implementation, msg)
-
-
-def _half(c: Certificate) -> float:
-    return c.half_width_mm if c.offset_window_mm is not None else 0.0
+    return SampleResult(problem, status, bool(n_sol), designs, stats, implementation, msg)
 
 
 def _no_solution_message(stage: str | None, s: SamplerStats) -> str:
@@ -353,7 +466,7 @@ def _no_solution_message(stage: str | None, s: SamplerStats) -> str:
     return "no solution: " + why.get(stage, "no candidate survived")
 
 
-def _bar(progress: bool | None, total: int, desc: str):
+def _bar(progress: bool | None, total: int, desc: str, unit: str = "stage"):
     import sys
 
     if progress is None:
@@ -362,4 +475,4 @@ def _bar(progress: bool | None, total: int, desc: str):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="stage", leave=False)
+    return tqdm(total=total, desc=desc, unit=unit, leave=False)

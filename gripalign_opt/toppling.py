@@ -30,6 +30,7 @@ __all__ = [
     "rolling_function",
     "rolling_multipliers",
     "theta_E",
+    "theta_E_many",
     "toppling_slacks",
     "pushing_slack",
 ]
@@ -210,15 +211,64 @@ class RollingTable:
         self.bad = np.any(kind == _BAD, axis=-1)
         self.bad |= _poles_in_box(problem, tt, friction[:, 0], friction[:, 1])[:, None]
         # Keep only lines that can be on the envelope for d_A' in [0, h_max]; queries
-        # outside that range use all lines.
+        # outside that range use all lines.  The pruned envelopes pay off for queries at
+        # many distinct d_A' (the window engine) and are built on first use.
         self.h_max = 2.0 * float(np.ptp(problem.vertices[:, 1])) + 10.0
         self.full = (self.lo0, self.lo1, self.hi0, self.hi1)
-        self.lo = _Ragged(*_envelope(self.lo0, self.lo1, self.h_max, upper=True, skip=self.bad))
-        self.hi = _Ragged(*_envelope(self.hi0, self.hi1, self.h_max, upper=False, skip=self.bad))
+        self._env: tuple[_Ragged, _Ragged] | None = None
         idx = np.full(theta.size, -1)
         idx[~self.direct] = np.arange(tt.size)
         self.direct[~self.direct] = ~same  # kinds that change with d_A': evaluate directly
         self.idx = idx
+
+    @property
+    def lo(self) -> "_Ragged":
+        return self._envelopes()[0]
+
+    @property
+    def hi(self) -> "_Ragged":
+        return self._envelopes()[1]
+
+    def _envelopes(self) -> tuple["_Ragged", "_Ragged"]:
+        if self._env is None:
+            self._env = (
+                _Ragged(*_envelope(self.lo0, self.lo1, self.h_max, upper=True, skip=self.bad)),
+                _Ragged(*_envelope(self.hi0, self.hi1, self.h_max, upper=False, skip=self.bad)))
+        return self._env
+
+    def bounds_grouped(self, edge: np.ndarray, d_A_prime: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of shape (N, T) for N pairs on the whole grid, grouped by d_A'.
+
+        ``edge`` (N, T) 0-based edges under A, ``d_A_prime`` (N,).  Each distinct d_A'
+        is evaluated once on every angle and edge (all lines, no pruning: the max of the
+        same lines as :meth:`bounds`, so the same numbers), then gathered; cheaper than
+        :meth:`bounds` when few distinct d_A' serve many pairs (the sampler).
+        """
+        N, T = edge.shape
+        u, inv = np.unique(d_A_prime, return_inverse=True)
+        inv = inv.reshape(-1)
+        lo = np.empty((N, T))
+        hi = np.empty((N, T))
+        cols = np.arange(T)
+        l0, l1, h0, h1 = self.full
+        ind = ~self.direct
+        j = self.idx[ind]
+        for g, d in enumerate(u):
+            rows = np.flatnonzero(inv == g)
+            e = edge[rows]
+            LO = np.full((T, l0.shape[1]), np.nan)
+            HI = np.full((T, l0.shape[1]), np.nan)
+            if np.any(ind):
+                LO[ind] = np.where(self.bad[j], _INF, (l0[j] + l1[j] * d).max(-1))
+                HI[ind] = (h0[j] + h1[j] * d).min(-1)
+            if np.any(self.direct):
+                rb = rolling_bounds(self.problem, self.theta[self.direct], np.full(
+                    int(self.direct.sum()), d), self.fr)
+                LO[self.direct], HI[self.direct] = rb.lo, rb.hi
+            lo[rows] = LO[cols[None, :], e]
+            hi[rows] = HI[cols[None, :], e]
+        return lo, hi
 
     def bounds(self, it: np.ndarray, edge: np.ndarray, d_A_prime: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -441,29 +491,116 @@ def theta_E(problem: Problem, d_A_prime: float, friction: np.ndarray | None = No
     part.  Worst (smallest) case over the friction values; ``theta_l`` if none.
     With ``mu_s = 0`` in the bounds this is ``theta_C``.
     """
+    return float(theta_E_many(problem, np.array([float(d_A_prime)]), friction)[0])
+
+
+_E_GRID = 1441
+
+
+def _theta_E_coefficients(problem: Problem, theta: np.ndarray, fr: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """``det[b, W_A', W_P] = c0 + d_A' c1`` at angles ``theta`` (...,) and friction values
+    (M, 2): returns (c0, c1) of shape (..., M).
+
+    With ``b = (0, 1, t)``, ``W_P = (-sin a_s, cos a_s, 0)`` and
+    ``W_A' = (cos beta, sin beta, d_A' (cot(phi) sin beta - cos beta))`` (the A' contact
+    at ``(d_A' cot(phi), d_A')``, see :func:`_mode_wrenches`), the determinant is
+    ``t (cos beta cos a_s + sin beta sin a_s) - d_A' sin a_s (cot(phi) sin beta - cos beta)``.
+    """
+    th = np.asarray(theta, dtype=float)[..., None]
+    phi = problem.omega + th
+    alpha_t = np.arctan(fr[:, 1])
+    alpha_s = np.arctan(fr[:, 0])
+    sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
+    beta = phi - np.pi / 2 + sigma * alpha_t
+    cb, sb = np.cos(beta), np.sin(beta)
+    t = problem.rho * np.cos(problem.eta + th)
+    c0 = t * (cb * np.cos(alpha_s) + sb * np.sin(alpha_s))
+    c1 = -np.sin(alpha_s) * (np.cos(phi) / np.sin(phi) * sb - cb)
+    return c0, c1
+
+
+def theta_E_many(problem: Problem, d_A_prime: np.ndarray, friction: np.ndarray | None = None
+                 ) -> np.ndarray:
+    """:func:`theta_E` for many A' heights at once (rad), shape like ``d_A_prime``.
+
+    The sign of ``det[b, W_A', W_P]`` (affine in d_A', :func:`_theta_E_coefficients`) is
+    scanned on a grid of 1441 angles in ``[0, theta_l)``; the earliest sign change over
+    the friction values is then refined to a bracket of 1e-13 rad (vectorised Illinois
+    iteration).  Each height's value depends on that height alone, not on the batch.
+    """
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    d = np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1)
+    U, M = d.size, fr.shape[0]
+    out = np.full(U, problem.theta_l, dtype=float)
+    if U == 0:
+        return out
     hi = problem.theta_l * (1 - 1e-9)
-    grid = np.linspace(0.0, hi, 1441)
+    grid = np.linspace(0.0, hi, _E_GRID)
+    G = grid.size
+    g0, g1 = _theta_E_coefficients(problem, grid, fr)               # (G, M)
+    first = np.empty((U, M), dtype=np.int64)
+    zero0 = np.empty(U, dtype=bool)
+    step = max(1, 2_000_000 // (G * M))
+    for a in range(0, U, step):
+        b = min(U, a + step)
+        sg = np.sign(g0[None] + d[a:b, None, None] * g1[None])    # (u, G, M)
+        zero0[a:b] = np.any(sg[:, 0] == 0, axis=1)
+        flips = sg != sg[:, :1]
+        first[a:b] = np.where(flips.any(axis=1), np.argmax(flips, axis=1), G)
+    k = first.min(axis=1)                                        # (U,)
+    cand_u, cand_m = np.nonzero((first == k[:, None]) & (k[:, None] < G))
+    if cand_u.size:
+        kk = k[cand_u]
+        dd = d[cand_u]
+        frc = fr[cand_m]
 
-    def dc(t: np.ndarray, m: slice) -> np.ndarray:
-        Wa, Wp, b = _mode_wrenches(problem, np.atleast_1d(t), d_A_prime, fr[m, 0], fr[m, 1])
-        return _det_cols(b, Wa, Wp)
+        def f_sub(t: np.ndarray, rows: np.ndarray) -> np.ndarray:
+            return _det_rows(problem, t, dd[rows], frc[rows])
 
-    D = dc(grid, slice(None))                             # (T, M)
-    if np.any(D[0] == 0):
-        return 0.0
-    flips = np.sign(D) != np.sign(D[0])
-    first = np.where(flips.any(axis=0), np.argmax(flips, axis=0), grid.size)
-    k = int(first.min())
-    if k == grid.size:
-        return problem.theta_l
-    # only the friction values whose sign flips in the earliest grid interval can win
-    best = problem.theta_l
-    for j in np.flatnonzero(first == k):
-        r = brentq(lambda t: float(dc(np.array([t]), slice(j, j + 1))[0, 0]),
-                   grid[k - 1], grid[k], xtol=1e-13)
-        best = min(best, r)
-    return float(best)
+        a_t, b_t = grid[kk - 1].copy(), grid[kk].copy()
+        rows_all = np.arange(a_t.size)
+        fa, fb = f_sub(a_t, rows_all), f_sub(b_t, rows_all)
+        root = 0.5 * (a_t + b_t)
+        live = np.ones(a_t.size, dtype=bool)
+        # Illinois (modified regula falsi): bracketing like bisection, superlinear like
+        # the secant; stops at a bracket of 1e-13 rad or an exact zero
+        for _ in range(100):
+            live &= np.abs(b_t - a_t) > 1e-13
+            if not live.any():
+                break
+            li = np.flatnonzero(live)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                c = (a_t[li] * fb[li] - b_t[li] * fa[li]) / (fb[li] - fa[li])
+            lo_c = np.minimum(a_t[li], b_t[li])
+            hi_c = np.maximum(a_t[li], b_t[li])
+            c = np.where(np.isfinite(c) & (c > lo_c) & (c < hi_c), c, 0.5 * (lo_c + hi_c))
+            fc = f_sub(c, li)
+            hit = fc == 0
+            flip = np.sign(fc) != np.sign(fb[li])
+            # the bracket is [b, c] after a sign change, else [a, c] with f(a) halved
+            na = np.where(flip, b_t[li], a_t[li])
+            nfa = np.where(flip, fb[li], 0.5 * fa[li])
+            a_t[li], fa[li], b_t[li], fb[li] = na, nfa, c, fc
+            root[li] = np.where(hit, c, 0.5 * (na + c))
+            live[li[hit]] = False
+        np.minimum.at(out, cand_u, root)
+    out[zero0] = 0.0
+    return out.reshape(np.shape(d_A_prime)) if np.ndim(d_A_prime) else out
+
+
+def _det_rows(problem: Problem, t: np.ndarray, d: np.ndarray, fr: np.ndarray) -> np.ndarray:
+    """``det[b, W_A', W_P]`` row by row: angle ``t[i]``, height ``d[i]``, friction ``fr[i]``."""
+    phi = problem.omega + t
+    alpha_t = np.arctan(fr[:, 1])
+    alpha_s = np.arctan(fr[:, 0])
+    sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
+    beta = phi - np.pi / 2 + sigma * alpha_t
+    cb, sb = np.cos(beta), np.sin(beta)
+    tc = problem.rho * np.cos(problem.eta + t)
+    c0 = tc * (cb * np.cos(alpha_s) + sb * np.sin(alpha_s))
+    c1 = -np.sin(alpha_s) * (np.cos(phi) / np.sin(phi) * sb - cb)
+    return c0 + d * c1
 
 
 def toppling_slacks(problem: Problem, theta: np.ndarray, d_A: np.ndarray | float,
@@ -496,12 +633,20 @@ def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     it = np.tile(np.arange(T), N)
     h = np.repeat(d_A, T)
     hp = np.repeat(d_A_prime, T)
-    e = chord_grid(problem, theta, h.reshape(N, T)).edge_right.reshape(-1)
+    # the edge under A depends on its height only: one chord per distinct height
+    uh, inv = np.unique(d_A, return_inverse=True)
+    e = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, T))
+                   ).edge_right[inv.reshape(-1)].reshape(-1)
     tab = _cached_table(problem, theta, fr,
                         build=N >= _TABLE_MIN_PAIRS if table is None else table)
     if tab is None:  # a few pairs: building the table would cost more than it saves
         rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=np.maximum(e, 0))
         lo, hi = rb.lo[:, 0], rb.hi[:, 0]
+    elif np.unique(d_A_prime).size * problem.n <= (N if tab._env is not None else 8 * N):
+        # few distinct d_A' serve many pairs: evaluate each once (the pruned envelopes
+        # that pay off for many distinct d_A' are then not needed)
+        lo, hi = tab.bounds_grouped(np.maximum(e, 0).reshape(N, T), d_A_prime)
+        lo, hi = lo.reshape(-1), hi.reshape(-1)
     else:
         lo, hi = tab.bounds(it, np.maximum(e, 0), hp)
     s15 = np.where(e >= 0, np.minimum(h - lo, hi - h), -_INF)

@@ -112,20 +112,21 @@ def test_bad_k():
 
 def test_ctrl_c_during_ranking_keeps_the_certified_solutions(monkeypatch):
     import gripalign_opt.sampler as S
-    real = S.certify_many
+    real = S._judge_solutions
     calls = []
 
-    def interrupted(problem, designs, **kw):
+    def interrupted(problem, pts, sols, **kw):
         calls.append(kw.get("window"))
         if kw.get("window"):
             raise KeyboardInterrupt
-        return real(problem, designs, **kw)
+        return real(problem, pts, sols, **kw)
 
-    monkeypatch.setattr(S, "certify_many", interrupted)
+    monkeypatch.setattr(S, "_judge_solutions", interrupted)
     res = sample_designs(load_problem("fig11"), 3, progress=False)
     assert calls == [True, False]
     assert res.status == "interrupted" and res.stats.interrupted
     assert res.designs and all(d.certificate.valid for d in res.designs)
+    assert all(d.certificate.offset_window_mm is None for d in res.designs)
     assert "interrupted" in res.message
 
 
