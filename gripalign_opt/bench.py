@@ -84,7 +84,7 @@ class _Phases:
 
         for name in ("_fast", "_naive"):
             wrap(name, "search")
-        wrap("certify_many", "certify")
+        wrap("_judge_solutions", "certify")
         try:
             yield self
         finally:

@@ -14,10 +14,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from .accessibility import _rate, gap
-from .closure import signed_minors
 from .design import ROLES, Design
 from .errors import GripAlignError
-from .geometry import _chord_from, chord, rotated_vertices, theta_T, vertex_functions
+from .geometry import _chord_from, chord, rotated_vertices, theta_T_many, vertex_functions
 from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, offset_window,
                      theta_grid)
 from .problem import Problem
@@ -129,7 +128,7 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     out["pushing phase"] = (np.asarray(pushing_slack(problem, dAp, friction)), np.zeros(N))
     uniq, inv = np.unique(dAp, return_inverse=True)
     inv = inv.reshape(-1)
-    tT = np.array([theta_T(problem, float(u)) for u in uniq])[inv]
+    tT = theta_T_many(problem, uniq)[inv]
     tE = theta_E_many(problem, uniq, friction)[inv]
     out["theta_d < theta_T"] = (np.degrees(tT - td), None)
     out["theta_d < theta_E"] = (np.degrees(tE - td), None)

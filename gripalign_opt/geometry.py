@@ -26,6 +26,7 @@ __all__ = [
     "chord",
     "chord_grid",
     "theta_T",
+    "theta_T_many",
 ]
 
 
@@ -163,17 +164,29 @@ def theta_T(problem: Problem, d_A_prime: float) -> float:
     Solves ``rho cos(eta + theta) = d_A' / tan(omega + theta)`` for the first root in
     ``(0, theta_l)``; returns ``theta_l`` when the COM never passes A'.
     """
+    return float(theta_T_many(problem, np.array([float(d_A_prime)]))[0])
+
+
+def theta_T_many(problem: Problem, d_A_prime: np.ndarray) -> np.ndarray:
+    """:func:`theta_T` for many A' heights (rad): the sign scan on a 721-angle grid is
+    vectorised, the root in the first bracketing interval found by ``brentq``."""
     rho, eta, om = problem.rho, problem.eta, problem.omega
-
-    def f(t: float) -> float:
-        return rho * math.cos(eta + t) - d_A_prime / math.tan(om + t)
-
+    d = np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1)
     hi = problem.theta_l * (1 - 1e-9)
     grid = np.linspace(0.0, hi, 721)
-    vals = np.array([f(t) for t in grid])
-    if vals[0] <= 0:
-        return 0.0
-    k = np.flatnonzero(vals <= 0)
-    if k.size == 0:
-        return problem.theta_l
-    return float(brentq(f, grid[k[0] - 1], grid[k[0]], xtol=1e-13))
+    vals = rho * np.cos(eta + grid)[None, :] - d[:, None] / np.tan(om + grid)[None, :]
+    out = np.full(d.size, problem.theta_l)
+    for i in range(d.size):
+        if vals[i, 0] <= 0:
+            out[i] = 0.0
+            continue
+        k = np.flatnonzero(vals[i] <= 0)
+        if k.size == 0:
+            continue
+        di = float(d[i])
+
+        def f(t: float) -> float:
+            return rho * math.cos(eta + t) - di / math.tan(om + t)
+
+        out[i] = brentq(f, grid[k[0] - 1], grid[k[0]], xtol=1e-13)
+    return out

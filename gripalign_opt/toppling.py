@@ -236,6 +236,32 @@ class RollingTable:
                 _Ragged(*_envelope(self.hi0, self.hi1, self.h_max, upper=False, skip=self.bad)))
         return self._env
 
+    def _compact(self):
+        """The lines of :attr:`full` without the padding: lower-bound lines only for the
+        (angle, edge) entries that are not ``bad`` (their bound is ``inf`` anyway), each
+        side cut to its largest number of real lines.  The max (min) of a set of lines is
+        unchanged by dropping ``-inf`` (``+inf``) padding, so the numbers are the same."""
+        if getattr(self, "_cmp", None) is None:
+            l0, l1, h0, h1 = self.full
+            T, E, K = l0.shape
+            rows = np.flatnonzero(~self.bad.reshape(-1))
+
+            def cut(c0, c1, sel, pad):
+                c0, c1 = c0.reshape(T * E, K)[sel], c1.reshape(T * E, K)[sel]
+                real = c0 != pad
+                n = max(1, int(real.sum(-1).max())) if c0.size else 1
+                r, c = np.nonzero(real)
+                pos = (np.cumsum(real, axis=1) - 1)[r, c]
+                o0 = np.full((c0.shape[0], n), pad)
+                o1 = np.zeros((c0.shape[0], n))
+                o0[r, pos], o1[r, pos] = c0[r, c], c1[r, c]
+                return o0, o1
+
+            L0, L1 = cut(l0, l1, rows, -_INF)
+            H0, H1 = cut(h0, h1, np.arange(T * E), _INF)
+            self._cmp = (rows, L0, L1, H0, H1)
+        return self._cmp
+
     def bounds_grouped(self, edge: np.ndarray, d_A_prime: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
         """(lo, hi) of shape (N, T) for N pairs on the whole grid, grouped by d_A'.
@@ -251,17 +277,20 @@ class RollingTable:
         lo = np.empty((N, T))
         hi = np.empty((N, T))
         cols = np.arange(T)
-        l0, l1, h0, h1 = self.full
+        E = self.full[0].shape[1]
         ind = ~self.direct
         j = self.idx[ind]
+        rows_lo, L0, L1, H0, H1 = self._compact()
         for g, d in enumerate(u):
             rows = np.flatnonzero(inv == g)
             e = edge[rows]
-            LO = np.full((T, l0.shape[1]), np.nan)
-            HI = np.full((T, l0.shape[1]), np.nan)
+            LO = np.full((T, E), np.nan)
+            HI = np.full((T, E), np.nan)
             if np.any(ind):
-                LO[ind] = np.where(self.bad[j], _INF, (l0[j] + l1[j] * d).max(-1))
-                HI[ind] = (h0[j] + h1[j] * d).min(-1)
+                lo_all = np.full(self.bad.size, _INF)
+                lo_all[rows_lo] = (L0 + L1 * d).max(-1)
+                LO[ind] = lo_all.reshape(self.bad.shape)[j]
+                HI[ind] = (H0 + H1 * d).min(-1).reshape(self.bad.shape)[j]
             if np.any(self.direct):
                 rb = rolling_bounds(self.problem, self.theta[self.direct], np.full(
                     int(self.direct.sum()), d), self.fr)
@@ -270,9 +299,13 @@ class RollingTable:
             hi[rows] = HI[cols[None, :], e]
         return lo, hi
 
-    def bounds(self, it: np.ndarray, edge: np.ndarray, d_A_prime: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """(lo, hi) for angles ``theta[it]``, edges and A' heights (arrays of one shape)."""
+    def bounds(self, it: np.ndarray, edge: np.ndarray, d_A_prime: np.ndarray, *,
+               prune: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) for angles ``theta[it]``, edges and A' heights (arrays of one shape).
+
+        ``prune=False`` evaluates all lines instead of the pruned envelopes (the same
+        numbers; cheaper when the envelopes are not built yet and the queries are few).
+        """
         lo = np.empty(it.shape)
         hi = np.empty(it.shape)
         d = self.direct[it]
@@ -281,17 +314,21 @@ class RollingTable:
                                 edge=edge[d])
             lo[d], hi[d] = rb.lo[:, 0], rb.hi[:, 0]
         inside = (d_A_prime >= 0) & (d_A_prime <= self.h_max)
+        if not prune:
+            inside = np.zeros(it.shape, dtype=bool)
         sel = ~d & inside
         if np.any(sel):
             j, e, h = self.idx[it[sel]], edge[sel], d_A_prime[sel]
             lo[sel] = np.where(self.bad[j, e], _INF, self.lo.max(j, e, h))
             hi[sel] = -self.hi.max(j, e, h, negate=True)
-        sel = ~d & ~inside
-        if np.any(sel):
-            l0, l1, h0, h1 = self.full
-            j, e, h = self.idx[it[sel]], edge[sel], d_A_prime[sel][:, None]
-            lo[sel] = np.where(self.bad[j, e], _INF, (l0[j, e] + l1[j, e] * h).max(-1))
-            hi[sel] = (h0[j, e] + h1[j, e] * h).min(-1)
+        sel = np.flatnonzero(~d & ~inside)
+        l0, l1, h0, h1 = self.full
+        step = max(1, 4_000_000 // max(1, l0.shape[-1]))
+        for a in range(0, sel.size, step):  # blocks: (queries, lines) arrays stay small
+            q = sel[a:a + step]
+            j, e, h = self.idx[it[q]], edge[q], d_A_prime[q][:, None]
+            lo[q] = np.where(self.bad[j, e], _INF, (l0[j, e] + l1[j, e] * h).max(-1))
+            hi[q] = (h0[j, e] + h1[j, e] * h).min(-1)
         return lo, hi
 
 
@@ -642,13 +679,15 @@ def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     if tab is None:  # a few pairs: building the table would cost more than it saves
         rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=np.maximum(e, 0))
         lo, hi = rb.lo[:, 0], rb.hi[:, 0]
-    elif np.unique(d_A_prime).size * problem.n <= (N if tab._env is not None else 8 * N):
-        # few distinct d_A' serve many pairs: evaluate each once (the pruned envelopes
-        # that pay off for many distinct d_A' are then not needed)
+    elif np.unique(d_A_prime).size * problem.n <= N:
+        # few distinct d_A' serve many pairs: evaluate each once on every angle and edge
         lo, hi = tab.bounds_grouped(np.maximum(e, 0).reshape(N, T), d_A_prime)
         lo, hi = lo.reshape(-1), hi.reshape(-1)
     else:
-        lo, hi = tab.bounds(it, np.maximum(e, 0), hp)
+        # many distinct d_A': per query, with the pruned envelopes when asked for
+        # (table=True, the window engine) or already built, else with all lines
+        lo, hi = tab.bounds(it, np.maximum(e, 0), hp,
+                            prune=bool(table) or tab._env is not None)
     s15 = np.where(e >= 0, np.minimum(h - lo, hi - h), -_INF)
     s16 = vertex_functions(problem, theta).max(axis=1)[it] - h
     return {"edge": e.reshape(N, T), "s15": s15.reshape(N, T), "s16": s16.reshape(N, T)}
