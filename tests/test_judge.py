@@ -1,0 +1,149 @@
+"""The judge in array form and the shortcuts the fast sampler shares with it.
+
+Each shortcut is checked against an independent evaluation: the explicit signed minors
+against the Trinkle LP, the grouped rolling bounds against the direct formula, the
+vectorised theta_E against scipy's brentq on the same determinant, the lazy certificates
+of the sampler against ``certify`` on the same design, and the blocked judge against an
+unblocked run.
+"""
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from gripalign_opt import certify, certify_many, embedded_parts, load_problem
+from gripalign_opt._random import random_problem
+from gripalign_opt.certificate import _closure_columns
+from gripalign_opt.closure import ClosureLP, form_closure_minors, wrench_matrix
+from gripalign_opt.geometry import chord_grid
+from gripalign_opt.toppling import (RollingTable, _det_cols, _mode_wrenches, theta_E,
+                                    theta_E_many, toppling_slacks, toppling_slacks_grid)
+import gripalign_opt.sampler as S
+
+ROLES = ("A", "A_prime", "B", "B_prime")
+
+
+def _key(d):
+    return tuple(round(v, 9) for r in ROLES for v in (d.tips[r].x, d.tips[r].z))
+
+
+def test_explicit_minors_agree_with_the_lp():
+    rng = np.random.default_rng(5)
+    lp = ClosureLP()
+    n_fc = 0
+    for _ in range(300):
+        pts = rng.uniform(-1, 1, (4, 2))
+        ang = rng.uniform(0, 2 * np.pi, 4)
+        nrm = np.column_stack([np.cos(ang), np.sin(ang)])
+        W = wrench_matrix(pts, nrm, [0.0, 0.0], 1.0)
+        ok, margin = _closure_columns(*[tuple(W[:, k]) for k in range(4)])
+        res = lp.solve(W)
+        assert bool(ok) == res.form_closure == form_closure_minors(W)
+        if ok:
+            assert float(margin) == pytest.approx(res.margin, abs=1e-6)
+        n_fc += bool(ok)
+    assert 20 <= n_fc <= 280
+
+
+def test_grouped_rolling_bounds_equal_direct_and_pruned():
+    rng = np.random.default_rng(3)
+    probs = [load_problem(n) for n in embedded_parts()] + [random_problem(rng) for _ in range(2)]
+    for p in probs:
+        th = np.linspace(0, p.theta_d + 0.05, 120)
+        fr = p.friction.grid()
+        tab = RollingTable(p, th, fr)
+        N = 48
+        dA = rng.uniform(0.5, p.vertices[:, 1].max(), N)
+        dAp = np.repeat(rng.uniform(0.2, 1.5 * max(p.vertices[-1, 1], 1.0), 4), 12)
+        e = np.maximum(chord_grid(p, th, np.broadcast_to(dA[:, None], (N, th.size))).edge_right, 0)
+        lo, hi = tab.bounds_grouped(e, dAp)
+        it = np.tile(np.arange(th.size), N)
+        for prune in (True, False):
+            lo2, hi2 = tab.bounds(it, e.reshape(-1), np.repeat(dAp, th.size), prune=prune)
+            assert np.array_equal(lo.ravel(), lo2, equal_nan=True)
+            assert np.array_equal(hi.ravel(), hi2, equal_nan=True)
+        # the sampler's path (few distinct d_A', many pairs) against the direct formula
+        g = toppling_slacks_grid(p, th, dA, dAp, table=True)
+        d = toppling_slacks(p, np.tile(th, N), np.repeat(dA, th.size), np.repeat(dAp, th.size))
+        a, b = g["s15"].ravel(), d["s15"]
+        assert np.array_equal(np.isfinite(a), np.isfinite(b))
+        assert np.allclose(a[np.isfinite(a)], b[np.isfinite(b)], rtol=0, atol=1e-9)
+
+
+def _theta_E_brentq(p, d, fr):
+    grid = np.linspace(0.0, p.theta_l * (1 - 1e-9), 1441)
+
+    def dc(t, m):
+        Wa, Wp, b = _mode_wrenches(p, np.atleast_1d(t), d, fr[m, 0], fr[m, 1])
+        return _det_cols(b, Wa, Wp)
+
+    D = dc(grid, slice(None))
+    flips = np.sign(D) != np.sign(D[0])
+    first = np.where(flips.any(axis=0), np.argmax(flips, axis=0), grid.size)
+    k = int(first.min())
+    if k == grid.size:
+        return p.theta_l
+    return min(brentq(lambda t: float(dc(np.array([t]), slice(j, j + 1))[0, 0]),
+                      grid[k - 1], grid[k], xtol=1e-14) for j in np.flatnonzero(first == k))
+
+
+@pytest.mark.parametrize("name", ["fig11", "lever", "near_theta_c"])
+def test_theta_E_many_equals_brentq(name):
+    p = load_problem(name)
+    rng = np.random.default_rng(11)
+    d = rng.uniform(0.1, 1.5 * p.vertices[:, 1].max(), 12)
+    for fr in (p.friction.grid(), np.array([[0.3, 0.2]]), np.array([[0.05, 0.1], [0.6, 0.3]])):
+        many = theta_E_many(p, d, fr)
+        ref = np.array([_theta_E_brentq(p, x, fr) for x in d])
+        assert np.allclose(many, ref, rtol=0, atol=1e-11)
+        # a height's value does not depend on the batch it is computed in
+        assert all(theta_E(p, x, fr) == v for x, v in zip(d[:3], many[:3]))
+
+
+def test_lazy_certificates_equal_certify():
+    p = load_problem("fig11")
+    res = S.sample_designs(p, 4, progress=False)
+    n = len(res.designs)
+    assert n > 10 and isinstance(res.designs, S.RankedDesigns)
+    picks = [0, n // 2, -1]
+    for i in picks:
+        d = res.designs[i]
+        c = certify(p, d)
+        lazy = d.certificate
+        assert lazy.valid and c.valid
+        assert lazy.margin_mm == pytest.approx(c.margin_mm, abs=1e-12)
+        assert lazy.closure_margin == pytest.approx(c.closure_margin, abs=1e-12)
+        assert lazy.offset_window_mm == pytest.approx(c.offset_window_mm, abs=1e-9)
+        assert [x.name for x in lazy.conditions] == [x.name for x in c.conditions]
+        assert lazy.to_dict()["conditions"] == c.to_dict()["conditions"]
+    # the sequence behaves like a tuple: slices, iteration, the ranking arrays
+    assert [_key(d) for d in res.designs[:3]] == [_key(res.designs[i]) for i in range(3)]
+    assert len(list(res.designs)) == n
+    hw = res.designs.half_width_mm
+    assert np.all(np.diff(hw) <= 0)
+    assert hw[0] == pytest.approx(res.best.certificate.half_width_mm)
+    with pytest.raises(IndexError):
+        res.designs[n]
+
+
+@pytest.mark.parametrize("rank", [False, True])
+def test_blocked_judge_gives_the_unblocked_result(monkeypatch, rank):
+    p = load_problem("lever")
+    whole = S.sample_designs(p, 4, rank=rank, progress=False)
+    n = len(whole.designs)
+    monkeypatch.setattr(S, "_JUDGE_CHUNK", 7 if not rank else -(-n // 3))
+    blocked = S.sample_designs(p, 4, rank=rank, progress=False)
+    assert len(blocked.designs) == n > 14
+    assert [_key(d) for d in whole.designs] == [_key(d) for d in blocked.designs]
+    assert np.array_equal(whole.designs.half_width_mm, blocked.designs.half_width_mm,
+                          equal_nan=True)
+    assert np.array_equal(whole.designs.margin_mm, blocked.designs.margin_mm)
+
+
+def test_certify_many_does_not_depend_on_the_batch():
+    p = load_problem("fig11")
+    designs = list(S.sample_designs(p, 4, rank=False, progress=False).designs)[:40]
+    together = certify_many(p, designs, window=False)
+    for d, c in zip(designs[::7], together[::7]):
+        alone = certify(p, d, window=False)
+        assert alone.to_dict() == c.to_dict()
