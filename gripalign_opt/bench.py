@@ -20,7 +20,8 @@ Inside each timed run the sampler's search core and its call of ``certify_many``
 timed separately by wrapping them for the duration of the run, so a reader sees which
 stage dominates: ``search`` (the candidate stages: toppling pairs, accessibility, form
 closure), ``certify`` (the one judge on every solution: without windows when
-``rank=False``, with them when ``rank=True``) and ``other`` (building the designs, sorting).
+``rank=False``, with them when ``rank=True``) and ``other`` (sampling, sorting; designs
+are built lazily).
 
 Every timed run uses a freshly loaded part, so no cache of an earlier run carries over
 (the fast search builds a rolling-bound table per part object); "warm" rows say when not.
@@ -242,9 +243,9 @@ def _why_not_4(gk: dict[str, float], local: dict[str, list[float]], fig: list[di
         "constant factor at every k; the rolling-bound table is built once per part when >= "
         f"{_table_min_pairs()} (A', A) pairs are tested, and below that the pair conditions are evaluated without it "
         "at about the same cost); form closure is one vectorised call per feasible pair; the "
-        f"per-solution work (certification k^{e['certify phase (no windows)']}, top "
-        f"k^{top('certify phase (no windows)')}; building the designs) takes over at large k, "
-        "so the slope climbs towards the solution count's 4")
+        f"per-solution work (the judge in array form, k^{e['certify phase (no windows)']}, top "
+        f"k^{top('certify phase (no windows)')}; designs are built only when touched) takes "
+        "over at large k, so the slope climbs towards the solution count's 4")
     lines.append(
         f"  ranking grows as k^{e['ranking s']} (top k^{top('ranking s')}): the window engine "
         "has a set-up cost of seconds and shares toppling pairs and fixturing contacts between "
@@ -371,8 +372,9 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     say(f"python {sys.version.split()[0]}, numpy {np.__version__}, {os.cpu_count()} cores, "
         f"{_ram_mb() / 1024:.0f} GB RAM; times: wall s (perf_counter); memory: MB (1 MB = 1024 kB)")
     say("phases of a run: search = the sampler's candidate stages (toppling pairs, "
-        "accessibility, form closure); certify = certify_many on every solution (no windows "
-        "when rank=False, windows when rank=True); other = building designs, sorting")
+        "accessibility, form closure); certify = the judge (certify_many's array form, in "
+        "blocks) on every solution (no windows when rank=False, windows when rank=True); "
+        "other = sampling, the ranking sort (designs are built only when touched)")
 
     # ------------------------------------------------------------------ 1. fast vs naive
     say("")
@@ -397,7 +399,8 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         f"call); fast = best of {reps_fast}, naive = 1 run (it takes "
         f"{t_naive['total']:.1f} s); 'warm' = repeated calls on one part object after a first "
         "call built its cached rolling-bound table (fast: best of "
-        f"{reps_fast}; naive: 1 run, it never builds the table but uses one that exists)")
+        f"{reps_fast}; naive: 1 run: its search never uses the table (it evaluates each A' "
+        "height's toppling function directly), its judge reuses the table when it exists)")
     _table(out, ["run", "total s", "search s", "certify s", "other s", "solutions"],
            [["naive, 1 run", t_naive["total"], t_naive["search"], t_naive["certify"],
              t_naive["other"], len(res_naive.designs)],
@@ -417,6 +420,12 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     say(f"  ratio naive/fast at k = {k_ratio} (rank=False): {speedup:.1f}x  "
         f"({t_naive['total']:.3f} s / {t_fast['total']:.3f} s; goal >= 50x: "
         f"{'met' if speedup >= 50 else 'NOT met'})")
+    say("  naive = the paper's steps in plain loops: per A' height its toppling function "
+        "(rolling bounds on every edge and angle, theta_T, theta_E, pushing), then each A "
+        "against it; per feasible pair each B and B' by the exact accessibility test; each "
+        "(B, B') by the signed minors; fast = the same stages vectorised over candidates and "
+        "theta (rolling bounds from a table affine in d_A', chords once per height, wrench "
+        "columns once per sample point)")
     say(f"  ratio of the search phase alone (certification excluded): {speedup_search:.1f}x; "
         f"warm (both reusing the table): {speedup_warm:.1f}x in total, "
         f"{speedup_warm_search:.1f}x for the search phase")
@@ -530,7 +539,7 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
             f"{peak / 1024:.2f} GB (< 2 GB: {'met' if peak < 2048 else 'NOT met'})")
         ph = dict(big["t_search"])
         parts = {"search": ph["search"], "certify (no windows)": ph["certify"],
-                 "other (designs, sort)": ph["other"]}
+                 "other (sort)": ph["other"]}
         if big["ranked"]:
             parts["ranking"] = big["ranking_s"]
         dom = max(parts, key=lambda kk: parts[kk] if parts[kk] == parts[kk] else -1)

@@ -21,7 +21,7 @@ import numpy as np
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import chord_grid, com_position, vertex_functions
+from .geometry import chord_grid, com_position, rotated_vertices, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -63,6 +63,30 @@ def theta_grid(theta_max: float, resolution_deg: float) -> np.ndarray:
     """Equally spaced angles from 0 to ``theta_max`` (rad), at most ``resolution_deg`` apart."""
     n = max(int(math.ceil(math.degrees(theta_max) / resolution_deg)), 8) + 1
     return np.linspace(0.0, theta_max, n)
+
+
+def _chord_x(problem: Problem, P: np.ndarray, h: np.ndarray, side: str) -> np.ndarray:
+    """One end of the chord at heights ``h`` (N, T) on rotated vertices ``P`` (1, T, n, 2):
+    the ``x_right`` (or ``x_left``) of :func:`~gripalign_opt.geometry.chord_grid`, with
+    the same arithmetic, without computing the other end."""
+    a, b = P, np.roll(P, -1, axis=-2)
+    za, zb = a[..., 1], b[..., 1]
+    hh = h[..., None]
+    dz = zb - za
+    if side == "right":
+        mask = (dz > 0) & (za < hh) & (hh <= zb)
+    else:
+        mask = (dz < 0) & (zb <= hh) & (hh < za)
+    any_ = mask.any(axis=-1)
+    ee = np.where(any_, np.argmax(mask, axis=-1), 0)[..., None]
+    ax, bx = np.broadcast_to(a[..., 0], mask.shape), np.broadcast_to(b[..., 0], mask.shape)
+    zae = np.take_along_axis(np.broadcast_to(za, mask.shape), ee, -1)[..., 0]
+    dze = np.take_along_axis(np.broadcast_to(dz, mask.shape), ee, -1)[..., 0]
+    axe = np.take_along_axis(ax, ee, -1)[..., 0]
+    bxe = np.take_along_axis(bx, ee, -1)[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (h - zae) / dze
+    return np.where(any_, axe + s * (bxe - axe), np.nan)
 
 
 def _first(mask: np.ndarray) -> np.ndarray:
@@ -179,7 +203,8 @@ class _Cache:
         if not hit.all():
             new, first = np.unique(key[~hit], return_index=True)
             sel = np.flatnonzero(~hit)[first]
-            vals = np.column_stack(compute(ids[sel], js[sel] * LATTICE_MM)).astype(float)
+            res = compute(ids[sel], js[sel] * LATTICE_MM)
+            vals = (res if isinstance(res, np.ndarray) else np.column_stack(res)).astype(float)
             m = vals.shape[0]
             while self.n + m > self.store.shape[0]:
                 self.store = np.concatenate([self.store, np.empty_like(self.store)])
@@ -214,6 +239,7 @@ class _WindowEngine:
         self.bid, self.bpid = bid.reshape(-1), bpid.reshape(-1)
         self._pc, self._bc, self._bpc = _Cache(3), _Cache(2), _Cache(2)
         self._xr, self._xl = _Cache(self.theta.size), _Cache(self.theta.size)
+        self._V = rotated_vertices(problem, self.theta)[None]
 
     def _x(self, side: str, ids: np.ndarray, js: np.ndarray) -> np.ndarray:
         th, T = self.theta, self.theta.size
@@ -221,8 +247,7 @@ class _WindowEngine:
 
         def compute(i: np.ndarray, d: np.ndarray):
             h = np.broadcast_to((hs[i] + d)[:, None], (i.size, T))
-            ch = chord_grid(self.problem, th, h)
-            return list((ch.x_right if side == "right" else ch.x_left).T)
+            return _chord_x(self.problem, self._V, h, side)
         return cache.get(ids, js, compute)
 
     def _contacts(self, side: str, i: np.ndarray, d: np.ndarray):

@@ -31,8 +31,9 @@ from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
 from .offset import theta_grid
 from .design import Contact, Design
 from .errors import GripAlignError
-from .geometry import rotated_vertices, visible_edges
+from .geometry import chord, rotated_vertices, theta_T, vertex_functions, visible_edges
 from .problem import Problem
+from .toppling import pushing_slack, rolling_bounds, theta_E
 
 __all__ = ["SamplerStats", "SampleResult", "RankedDesigns", "sample_points", "sample_designs"]
 
@@ -207,11 +208,39 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks)
 
 
-def _pair_feasible(problem, A, Ap, a, ap, theta, fr) -> bool:
-    one = np.ones(1)
-    if not (A.z[a] > 0 and Ap.z[ap] > 0):
-        return False
-    return bool(_pair_ok(_pair_conditions(problem, A.z[a] * one, Ap.z[ap] * one, theta, fr), 1)[0])
+class _TopplingFunction:
+    """The paper's toppling function for one A' height (Sec. VII, "for each d_A', we
+    construct the corresponding toppling function"): everything that depends on d_A'
+    alone, computed once, then asked about each toppling-tip height in turn.
+
+    Holds the A'-only conditions (pushing phase, theta_T, theta_E, A' on e_n) and the
+    worst-case rolling bounds ``H_i*`` on every edge and angle (the direct formula,
+    :func:`~gripalign_opt.toppling.rolling_bounds`).
+    """
+
+    def __init__(self, problem: Problem, d_A_prime: float, theta: np.ndarray, fr: np.ndarray):
+        td = problem.theta_d
+        self.problem, self.theta, self.d = problem, theta, float(d_A_prime)
+        Vn = vertex_functions(problem, theta)
+        self.ok = bool(self.d > 0 and pushing_slack(problem, self.d, fr) > 0
+                       and theta_T(problem, self.d) - td > 0
+                       and theta_E(problem, self.d, fr) - td > 0
+                       and np.min(Vn[:, -1] - self.d) > 0)
+        self.top = Vn.max(axis=1)
+        if self.ok:
+            rb = rolling_bounds(problem, theta, np.full(theta.size, self.d), fr)
+            self.lo, self.hi = rb.lo, rb.hi
+
+    def admits(self, d_A: float) -> bool:
+        """Conditions (15) and (16) for a toppling tip at ``d_A`` (mm), with this A'."""
+        if not (self.ok and d_A > 0):
+            return False
+        rows = np.arange(self.theta.size)
+        e = chord(self.problem, self.theta, d_A).edge_right
+        ee = np.maximum(e, 0)
+        s15 = np.where(e >= 0, np.minimum(d_A - self.lo[rows, ee], self.hi[rows, ee] - d_A),
+                       -np.inf)
+        return bool(np.min(s15) > 0 and np.min(self.top - d_A) > 0)
 
 
 def _fixture_ok(problem, drive, fix, i, j, side, theta) -> bool:
@@ -231,7 +260,7 @@ def _closes(problem, pts, a, ap, b, bp) -> bool:
 def _candidate_ok(problem: Problem, pts: dict[str, _Points], a: int, ap: int, b: int, bp: int,
                   theta: np.ndarray, fr: np.ndarray) -> bool:
     """The sampler's verdict on one sampled four-tip candidate (the naive stages)."""
-    return (_pair_feasible(problem, pts["A"], pts["A_prime"], a, ap, theta, fr)
+    return (_TopplingFunction(problem, pts["A_prime"].z[ap], theta, fr).admits(pts["A"].z[a])
             and _fixture_ok(problem, pts["A"], pts["B"], a, b, "right", theta)
             and _fixture_ok(problem, pts["A_prime"], pts["B_prime"], ap, bp, "left", theta)
             and _closes(problem, pts, a, ap, b, bp))
@@ -239,14 +268,17 @@ def _candidate_ok(problem: Problem, pts: dict[str, _Points], a: int, ap: int, b:
 
 def _naive(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.ndarray,
            progress: Callable[[int], None] | None):
-    """The paper's steps with plain loops, one candidate at a time (the reference)."""
+    """The paper's steps with plain loops (the reference): for each A' its toppling
+    function, then each A against it; for each feasible pair each B and each B' by the
+    exact accessibility test; then each (B, B') by the signed minors."""
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     sols = []
     tested = feasible = nB = nBp = checks = 0
     for ap in range(len(Ap)):
+        top = _TopplingFunction(problem, Ap.z[ap], theta, fr)
         for a in range(len(A)):
             tested += 1
-            if not _pair_feasible(problem, A, Ap, a, ap, theta, fr):
+            if not top.admits(A.z[a]):
                 continue
             feasible += 1
             bs = [b for b in range(len(B)) if _fixture_ok(problem, A, B, a, b, "right", theta)]

@@ -679,15 +679,16 @@ def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     if tab is None:  # a few pairs: building the table would cost more than it saves
         rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=np.maximum(e, 0))
         lo, hi = rb.lo[:, 0], rb.hi[:, 0]
+    elif table is True or tab._env is not None:
+        # the window engine: per query, on the pruned envelopes (a few lines each)
+        lo, hi = tab.bounds(it, np.maximum(e, 0), hp)
     elif np.unique(d_A_prime).size * problem.n <= N:
-        # few distinct d_A' serve many pairs: evaluate each once on every angle and edge
+        # few distinct d_A' serve many pairs (the sampler, the judge): evaluate each once
+        # on every angle and edge, without building the envelopes
         lo, hi = tab.bounds_grouped(np.maximum(e, 0).reshape(N, T), d_A_prime)
         lo, hi = lo.reshape(-1), hi.reshape(-1)
     else:
-        # many distinct d_A': per query, with the pruned envelopes when asked for
-        # (table=True, the window engine) or already built, else with all lines
-        lo, hi = tab.bounds(it, np.maximum(e, 0), hp,
-                            prune=bool(table) or tab._env is not None)
+        lo, hi = tab.bounds(it, np.maximum(e, 0), hp, prune=False)
     s15 = np.where(e >= 0, np.minimum(h - lo, hi - h), -_INF)
     s16 = vertex_functions(problem, theta).max(axis=1)[it] - h
     return {"edge": e.reshape(N, T), "s15": s15.reshape(N, T), "s16": s16.reshape(N, T)}
