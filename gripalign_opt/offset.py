@@ -33,6 +33,9 @@ DEFAULT_RESOLUTION_DEG = 0.05
 #: Offsets are evaluated on this lattice (mm): windows are exact to it.
 LATTICE_MM = 0.005
 _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on the lattice
+# Below this many toppling pairs the engine evaluates the rolling bounds' lines directly:
+# pruning them to envelopes costs about a second and pays off only over many queries.
+_PRUNE_MIN_PAIRS = 0
 
 ALIGNED = "aligned"
 OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early",
@@ -102,7 +105,7 @@ def _response_theta(problem: Problem, resolution_deg: float) -> np.ndarray:
 
 
 def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
-            friction: np.ndarray, table: bool | None = None
+            friction: np.ndarray, table: bool | None = None, prune: bool | None = None
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Toppling phase of N (A, A') pairs: (pushing fails, first failure index, its code)."""
     N, T = dA.size, theta.size
@@ -114,7 +117,8 @@ def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray
     t = com_position(problem, theta)[:, 0]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
-        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction, table=table)
+        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction, table=table,
+                                  prune=prune)
         sAp = Vn[None, :] - dAp[a:b, None]                         # A' stays on e_n
         # theta_T (COM above A') and the worst-case theta_E = theta_C (COM above P;
         # mu_s = 0 is in every friction box): past either the part falls away from A
@@ -261,7 +265,8 @@ class _WindowEngine:
         """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
         p, th, fr = self.problem, self.theta, self.fr
         pc = self._pc.get(self.pair[rows], js, lambda i, d: _topple(
-            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr, table=self.up.shape[0] >= 4))
+            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr, table=self.up.shape[0] >= 4,
+            prune=self.up.shape[0] >= _PRUNE_MIN_PAIRS))
         bc = self._bc.get(self.bid[rows], js, lambda i, d: self._contacts("right", i, d))
         bpc = self._bpc.get(self.bpid[rows], js, lambda i, d: self._contacts("left", i, d))
         below = np.any(self.H0[rows] + (js * LATTICE_MM)[:, None] <= 0, axis=1)

@@ -417,7 +417,7 @@ def _envelope(c0: np.ndarray, c1: np.ndarray, h_max: float, *, upper: bool,
 _TABLES: dict = {}
 
 
-_TABLE_MIN_PAIRS = 128
+_TABLE_MIN_PAIRS = 8  # a table costs about as much as a few pairs evaluated directly
 
 
 def _cached_table(problem: Problem, theta: np.ndarray, friction: np.ndarray, *,
@@ -659,11 +659,15 @@ def toppling_slacks(problem: Problem, theta: np.ndarray, d_A: np.ndarray | float
 
 def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
                          d_A_prime: np.ndarray, friction: np.ndarray | None = None, *,
-                         table: bool | None = None) -> dict[str, np.ndarray]:
+                         table: bool | None = None, prune: bool | None = None
+                         ) -> dict[str, np.ndarray]:
     """:func:`toppling_slacks` for N tip pairs on one theta grid; arrays of shape (N, T).
 
     With ``table`` (default: when N is large) a cached :class:`RollingTable` is built or
-    reused, so many pairs on one grid cost little; the numbers are the same.
+    reused, so many pairs on one grid cost little; the numbers are the same.  With
+    ``table=True`` the table's pruned envelopes are built and used unless ``prune=False``
+    (then each query evaluates all lines, or each distinct d_A' is evaluated once when few
+    serve many pairs).
     """
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     N, T = d_A.size, theta.size
@@ -679,8 +683,9 @@ def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     if tab is None:  # a few pairs: building the table would cost more than it saves
         rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=np.maximum(e, 0))
         lo, hi = rb.lo[:, 0], rb.hi[:, 0]
-    elif table is True or tab._env is not None:
-        # the window engine: per query, on the pruned envelopes (a few lines each)
+    elif (table is True and prune is not False) or tab._env is not None:
+        # the window engine on many pairs: per query, on the pruned envelopes (a few
+        # lines each; building them costs about a second)
         lo, hi = tab.bounds(it, np.maximum(e, 0), hp)
     elif np.unique(d_A_prime).size * problem.n <= N:
         # few distinct d_A' serve many pairs (the sampler, the judge): evaluate each once
