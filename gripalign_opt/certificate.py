@@ -18,7 +18,7 @@ from .design import ROLES, Design
 from .errors import GripAlignError
 from .geometry import _chord_from, chord, rotated_vertices, theta_T_many, vertex_functions
 from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, offset_window,
-                     theta_grid)
+                     theta_grid, window_batch)  # noqa: F401  (window_batch: kept importable here)
 from .problem import Problem
 from .toppling import pushing_slack, theta_E_many, toppling_slacks_grid
 
@@ -289,6 +289,13 @@ def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT
                         friction=friction)[0]
 
 
+def _unique_rows(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unique rows of the stacked columns and the inverse index."""
+    M = np.column_stack(cols)
+    u, inv = np.unique(M, axis=0, return_inverse=True)
+    return u, inv.reshape(-1)
+
+
 def _ids(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Ids of the distinct rows of the stacked columns: (first row of each id, inverse).
 
@@ -338,8 +345,8 @@ class _Verdicts:
         return np.maximum(0.0, np.minimum(-lo, hi))
 
     def conditions(self, i: int) -> tuple[Condition, ...]:
-        p, td = self.problem, self.problem.theta_d
-        wrong = [r for r, ok in zip(("A", "A_prime", "B", "B_prime"), self.edges_ok[i]) if not ok]
+        td = self.problem.theta_d
+        wrong = [r for r, ok in zip(ROLES, self.edges_ok[i]) if not ok]
         conds = [Condition("contact edges", not wrong, 0.0 if not wrong else -1.0, "-", None,
                            "A, B on visible edges; A' on e_n; B' on an invisible edge"
                            + (f"; wrong: {', '.join(wrong)}" if wrong else "")),

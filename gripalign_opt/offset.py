@@ -21,7 +21,7 @@ import numpy as np
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import chord_grid, com_position, rotated_vertices, vertex_functions
+from .geometry import com_position, rotated_vertices, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -33,9 +33,8 @@ DEFAULT_RESOLUTION_DEG = 0.05
 #: Offsets are evaluated on this lattice (mm): windows are exact to it.
 LATTICE_MM = 0.005
 _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on the lattice
-# Below this many toppling pairs the engine evaluates the rolling bounds' lines directly:
-# pruning them to envelopes costs about a second and pays off only over many queries.
-_PRUNE_MIN_PAIRS = 0
+_X_CACHE_FLOATS = 8_000_000   # per side: 64 MB of cached chord ends
+_CONTACT_BLOCK = 2_000_000     # floats per block of first-contact evaluations
 
 ALIGNED = "aligned"
 OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early",
@@ -189,11 +188,14 @@ class _Cache:
     results never moves the stored values.
     """
 
-    def __init__(self, n_fields: int):
+    def __init__(self, n_fields: int, limit: int | None = None):
         self.keys = np.empty(0, dtype=np.int64)
         self.ptr = np.empty(0, dtype=np.int64)
         self.store = np.empty((1024, n_fields))
         self.n = 0
+        # at most this many entries are kept (the cache is emptied when a call would
+        # exceed it); None: unbounded
+        self.limit = limit
 
     def _lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pos = np.searchsorted(self.keys, key)
@@ -204,6 +206,12 @@ class _Cache:
     def get(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
         key = ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
         pos, hit = self._lookup(key)
+        if not hit.all() and self.limit is not None and \
+                self.n + int(np.unique(key[~hit]).size) > self.limit:
+            self.keys = np.empty(0, dtype=np.int64)
+            self.ptr = np.empty(0, dtype=np.int64)
+            self.n = 0
+            pos, hit = self._lookup(key)
         if not hit.all():
             new, first = np.unique(key[~hit], return_index=True)
             sel = np.flatnonzero(~hit)[first]
@@ -242,11 +250,14 @@ class _WindowEngine:
                                    return_inverse=True)
         self.bid, self.bpid = bid.reshape(-1), bpid.reshape(-1)
         self._pc, self._bc, self._bpc = _Cache(3), _Cache(2), _Cache(2)
-        self._xr, self._xl = _Cache(self.theta.size), _Cache(self.theta.size)
+        # chord ends are whole theta rows: bound them (a recomputed row is cheap), else
+        # they hold most of a big ranking's memory
+        lim = max(64, _X_CACHE_FLOATS // self.theta.size)
+        self._xr, self._xl = _Cache(self.theta.size, lim), _Cache(self.theta.size, lim)
         self._V = rotated_vertices(problem, self.theta)[None]
 
     def _x(self, side: str, ids: np.ndarray, js: np.ndarray) -> np.ndarray:
-        th, T = self.theta, self.theta.size
+        T = self.theta.size
         hs, cache = (self.hr, self._xr) if side == "right" else (self.hl, self._xl)
 
         def compute(i: np.ndarray, d: np.ndarray):
@@ -257,16 +268,21 @@ class _WindowEngine:
     def _contacts(self, side: str, i: np.ndarray, d: np.ndarray):
         c = self.cb[i] if side == "right" else self.cbp[i]
         js = np.rint(d / LATTICE_MM).astype(int)
-        xd = self._x(side, c[:, 0].astype(int), js)
-        xf = self._x(side, c[:, 1].astype(int), js)
-        return _first_contact(gap(xd, xf, c[:, 2:3], side), self.theta)
+        n1 = np.empty(i.size, dtype=int)
+        ang = np.empty(i.size)
+        step = max(1, _CONTACT_BLOCK // self.theta.size)  # whole theta rows: bounded blocks
+        for a in range(0, i.size, step):
+            b = min(i.size, a + step)
+            xd = self._x(side, c[a:b, 0].astype(int), js[a:b])
+            xf = self._x(side, c[a:b, 1].astype(int), js[a:b])
+            n1[a:b], ang[a:b] = _first_contact(gap(xd, xf, c[a:b, 2:3], side), self.theta)
+        return n1, ang
 
     def evaluate(self, rows: np.ndarray, js: np.ndarray):
         """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
         p, th, fr = self.problem, self.theta, self.fr
         pc = self._pc.get(self.pair[rows], js, lambda i, d: _topple(
-            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr, table=self.up.shape[0] >= 4,
-            prune=self.up.shape[0] >= _PRUNE_MIN_PAIRS))
+            p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr, table=self.up.shape[0] >= 4))
         bc = self._bc.get(self.bid[rows], js, lambda i, d: self._contacts("right", i, d))
         bpc = self._bpc.get(self.bpid[rows], js, lambda i, d: self._contacts("left", i, d))
         below = np.any(self.H0[rows] + (js * LATTICE_MM)[:, None] <= 0, axis=1)

@@ -18,7 +18,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .geometry import (_theta, chord, chord_grid, com_position, edge_angles, rotated_vertices,
                        vertex_functions)
@@ -352,12 +351,19 @@ class _Ragged:
         has = n > 0
         if not np.any(has):
             return out
-        rr, nn, hh = r[has], n[has], h[has]
-        seg = np.concatenate([[0], np.cumsum(nn)[:-1]])
-        idx = np.repeat(self.start[rr] - seg, nn) + np.arange(nn.sum())
+        q = np.flatnonzero(has)
         sg = -1.0 if negate else 1.0
-        v = sg * (self.c0[idx] + self.c1[idx] * np.repeat(hh, nn))
-        out[has] = np.maximum.reduceat(v, seg)
+        # blocks of queries holding about 2M lines in all: bounded temporaries
+        cum = np.cumsum(n[q])
+        cuts = np.searchsorted(cum, np.arange(2_000_000, int(cum[-1]), 2_000_000))
+        for blk in np.split(q, np.unique(cuts)):
+            if not blk.size:
+                continue
+            rr, nn, hh = r[blk], n[blk], h[blk]
+            seg = np.concatenate([[0], np.cumsum(nn)[:-1]])
+            idx = np.repeat(self.start[rr] - seg, nn) + np.arange(nn.sum())
+            v = sg * (self.c0[idx] + self.c1[idx] * np.repeat(hh, nn))
+            out[blk] = np.maximum.reduceat(v, seg)
         return out
 
 

@@ -147,3 +147,16 @@ def test_certify_many_does_not_depend_on_the_batch():
     for d, c in zip(designs[::7], together[::7]):
         alone = certify(p, d, window=False)
         assert alone.to_dict() == c.to_dict()
+
+
+def test_bounded_chord_cache_gives_the_same_windows(monkeypatch):
+    """The window engine empties its chord-end cache when it is full: same windows."""
+    import gripalign_opt.offset as O
+    p = load_problem("fig11")
+    res = S.sample_designs(p, 4, progress=False)
+    designs = list(res.designs)
+    full = O.window_batch(p, designs)
+    monkeypatch.setattr(O, "_X_CACHE_FLOATS", 1)  # 64 rows: emptied many times
+    small = O.window_batch(p, designs)
+    assert np.array_equal(full[0], small[0]) and np.array_equal(full[1], small[1])
+    assert np.array_equal(full[1], [d.certificate.offset_window_mm[1] for d in designs])
