@@ -135,8 +135,8 @@ _LOWER, _UPPER, _OK, _BAD = 1, -1, 0, 2
 
 
 def _rolling_pieces(problem: Problem, th: np.ndarray, d_A_prime, fr: np.ndarray, *,
-                    cone: str = "both", edge: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, np.ndarray]:
+                    cone: str = "both", edge: np.ndarray | None = None,
+                    edges: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The bounds one by one: (root, kind), shape (T, M, E, P), P = cone edges x 3.
 
     ``kind`` is _LOWER (h > root), _UPPER (h < root), _OK (always true) or _BAD (never).
@@ -153,6 +153,9 @@ def _rolling_pieces(problem: Problem, th: np.ndarray, d_A_prime, fr: np.ndarray,
         sel = np.broadcast_to(np.asarray(edge), th.shape)[:, None]
         V = np.take_along_axis(V, sel[..., None], axis=1)
         psi = problem.psi[sel]
+    elif edges is not None:  # a subset of the edges, the same at every angle
+        V = V[:, edges]
+        psi = problem.psi[None, edges]
     X, Z = V[..., 0][:, None, :], V[..., 1][:, None, :]               # (T, 1, E)
     xi = (th[:, None] + psi)[:, None, :]
     vis = np.sin(xi) > 1e-12
@@ -194,20 +197,29 @@ class RollingTable:
         self.problem, self.theta, self.fr = problem, theta, friction
         self.direct = theta >= problem.theta_C
         tt = theta[~self.direct]
-        r0, k0 = _rolling_pieces(problem, tt, 0.0, friction)
-        r1, k1 = _rolling_pieces(problem, tt, 1.0, friction)
+        # edges never visible on the grid have no toppling contact (every piece _BAD):
+        # the pieces are evaluated on the others only
+        sub = np.flatnonzero(np.any(np.sin(tt[:, None] + problem.psi[None, :]) > 1e-12, axis=0))
+        r0, k0 = _rolling_pieces(problem, tt, 0.0, friction, edges=sub)
+        r1, k1 = _rolling_pieces(problem, tt, 1.0, friction, edges=sub)
         same = np.all(k0 == k1, axis=(1, 2, 3))
-        T, M, E, P = r0.shape
+        T, M, Es, P = r0.shape
+        E = problem.n
+        self.lo0 = np.full((T, E, M * P), -_INF)
+        self.lo1 = np.zeros((T, E, M * P))
+        self.hi0 = np.full((T, E, M * P), _INF)
+        self.hi1 = np.zeros((T, E, M * P))
+        self.bad = np.ones((T, E), dtype=bool)
         # (T, E, M*P): friction and pieces flattened
         with np.errstate(invalid="ignore"):
-            c0 = np.moveaxis(r0, 1, 2).reshape(T, E, M * P)
-            c1 = np.moveaxis(r1 - r0, 1, 2).reshape(T, E, M * P)
-            kind = np.moveaxis(k0, 1, 2).reshape(T, E, M * P)
-            self.lo0 = np.where(kind == _LOWER, c0, -_INF)
-            self.lo1 = np.where(kind == _LOWER, c1, 0.0)
-            self.hi0 = np.where(kind == _UPPER, c0, _INF)
-            self.hi1 = np.where(kind == _UPPER, c1, 0.0)
-        self.bad = np.any(kind == _BAD, axis=-1)
+            c0 = np.moveaxis(r0, 1, 2).reshape(T, Es, M * P)
+            c1 = np.moveaxis(r1 - r0, 1, 2).reshape(T, Es, M * P)
+            kind = np.moveaxis(k0, 1, 2).reshape(T, Es, M * P)
+            self.lo0[:, sub] = np.where(kind == _LOWER, c0, -_INF)
+            self.lo1[:, sub] = np.where(kind == _LOWER, c1, 0.0)
+            self.hi0[:, sub] = np.where(kind == _UPPER, c0, _INF)
+            self.hi1[:, sub] = np.where(kind == _UPPER, c1, 0.0)
+        self.bad[:, sub] = np.any(kind == _BAD, axis=-1)
         self.bad |= _poles_in_box(problem, tt, friction[:, 0], friction[:, 1])[:, None]
         # Keep only lines that can be on the envelope for d_A' in [0, h_max]; queries
         # outside that range use all lines.  The pruned envelopes pay off for queries at
