@@ -21,7 +21,7 @@ import numpy as np
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import chord_grid, com_position, vertex_functions
+from .geometry import com_position, rotated_vertices, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -33,6 +33,8 @@ DEFAULT_RESOLUTION_DEG = 0.05
 #: Offsets are evaluated on this lattice (mm): windows are exact to it.
 LATTICE_MM = 0.005
 _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on the lattice
+_X_CACHE_FLOATS = 8_000_000   # per side: 64 MB of cached chord ends
+_CONTACT_BLOCK = 2_000_000     # floats per block of first-contact evaluations
 
 ALIGNED = "aligned"
 OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early",
@@ -65,6 +67,30 @@ def theta_grid(theta_max: float, resolution_deg: float) -> np.ndarray:
     return np.linspace(0.0, theta_max, n)
 
 
+def _chord_x(problem: Problem, P: np.ndarray, h: np.ndarray, side: str) -> np.ndarray:
+    """One end of the chord at heights ``h`` (N, T) on rotated vertices ``P`` (1, T, n, 2):
+    the ``x_right`` (or ``x_left``) of :func:`~gripalign_opt.geometry.chord_grid`, with
+    the same arithmetic, without computing the other end."""
+    a, b = P, np.roll(P, -1, axis=-2)
+    za, zb = a[..., 1], b[..., 1]
+    hh = h[..., None]
+    dz = zb - za
+    if side == "right":
+        mask = (dz > 0) & (za < hh) & (hh <= zb)
+    else:
+        mask = (dz < 0) & (zb <= hh) & (hh < za)
+    any_ = mask.any(axis=-1)
+    ee = np.where(any_, np.argmax(mask, axis=-1), 0)[..., None]
+    ax, bx = np.broadcast_to(a[..., 0], mask.shape), np.broadcast_to(b[..., 0], mask.shape)
+    zae = np.take_along_axis(np.broadcast_to(za, mask.shape), ee, -1)[..., 0]
+    dze = np.take_along_axis(np.broadcast_to(dz, mask.shape), ee, -1)[..., 0]
+    axe = np.take_along_axis(ax, ee, -1)[..., 0]
+    bxe = np.take_along_axis(bx, ee, -1)[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (h - zae) / dze
+    return np.where(any_, axe + s * (bxe - axe), np.nan)
+
+
 def _first(mask: np.ndarray) -> np.ndarray:
     """Index of the first True along the last axis, or the length when none."""
     any_ = mask.any(axis=-1)
@@ -78,7 +104,7 @@ def _response_theta(problem: Problem, resolution_deg: float) -> np.ndarray:
 
 
 def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
-            friction: np.ndarray, table: bool | None = None
+            friction: np.ndarray, table: bool | None = None, prune: bool | None = None
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Toppling phase of N (A, A') pairs: (pushing fails, first failure index, its code)."""
     N, T = dA.size, theta.size
@@ -90,7 +116,8 @@ def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray
     t = com_position(problem, theta)[:, 0]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
-        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction, table=table)
+        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction, table=table,
+                                  prune=prune)
         sAp = Vn[None, :] - dAp[a:b, None]                         # A' stays on e_n
         # theta_T (COM above A') and the worst-case theta_E = theta_C (COM above P;
         # mu_s = 0 is in every friction box): past either the part falls away from A
@@ -161,11 +188,14 @@ class _Cache:
     results never moves the stored values.
     """
 
-    def __init__(self, n_fields: int):
+    def __init__(self, n_fields: int, limit: int | None = None):
         self.keys = np.empty(0, dtype=np.int64)
         self.ptr = np.empty(0, dtype=np.int64)
         self.store = np.empty((1024, n_fields))
         self.n = 0
+        # at most this many entries are kept (the cache is emptied when a call would
+        # exceed it); None: unbounded
+        self.limit = limit
 
     def _lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pos = np.searchsorted(self.keys, key)
@@ -176,10 +206,17 @@ class _Cache:
     def get(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
         key = ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
         pos, hit = self._lookup(key)
+        if not hit.all() and self.limit is not None and \
+                self.n + int(np.unique(key[~hit]).size) > self.limit:
+            self.keys = np.empty(0, dtype=np.int64)
+            self.ptr = np.empty(0, dtype=np.int64)
+            self.n = 0
+            pos, hit = self._lookup(key)
         if not hit.all():
             new, first = np.unique(key[~hit], return_index=True)
             sel = np.flatnonzero(~hit)[first]
-            vals = np.column_stack(compute(ids[sel], js[sel] * LATTICE_MM)).astype(float)
+            res = compute(ids[sel], js[sel] * LATTICE_MM)
+            vals = (res if isinstance(res, np.ndarray) else np.column_stack(res)).astype(float)
             m = vals.shape[0]
             while self.n + m > self.store.shape[0]:
                 self.store = np.concatenate([self.store, np.empty_like(self.store)])
@@ -213,24 +250,33 @@ class _WindowEngine:
                                    return_inverse=True)
         self.bid, self.bpid = bid.reshape(-1), bpid.reshape(-1)
         self._pc, self._bc, self._bpc = _Cache(3), _Cache(2), _Cache(2)
-        self._xr, self._xl = _Cache(self.theta.size), _Cache(self.theta.size)
+        # chord ends are whole theta rows: bound them (a recomputed row is cheap), else
+        # they hold most of a big ranking's memory
+        lim = max(64, _X_CACHE_FLOATS // self.theta.size)
+        self._xr, self._xl = _Cache(self.theta.size, lim), _Cache(self.theta.size, lim)
+        self._V = rotated_vertices(problem, self.theta)[None]
 
     def _x(self, side: str, ids: np.ndarray, js: np.ndarray) -> np.ndarray:
-        th, T = self.theta, self.theta.size
+        T = self.theta.size
         hs, cache = (self.hr, self._xr) if side == "right" else (self.hl, self._xl)
 
         def compute(i: np.ndarray, d: np.ndarray):
             h = np.broadcast_to((hs[i] + d)[:, None], (i.size, T))
-            ch = chord_grid(self.problem, th, h)
-            return list((ch.x_right if side == "right" else ch.x_left).T)
+            return _chord_x(self.problem, self._V, h, side)
         return cache.get(ids, js, compute)
 
     def _contacts(self, side: str, i: np.ndarray, d: np.ndarray):
         c = self.cb[i] if side == "right" else self.cbp[i]
         js = np.rint(d / LATTICE_MM).astype(int)
-        xd = self._x(side, c[:, 0].astype(int), js)
-        xf = self._x(side, c[:, 1].astype(int), js)
-        return _first_contact(gap(xd, xf, c[:, 2:3], side), self.theta)
+        n1 = np.empty(i.size, dtype=int)
+        ang = np.empty(i.size)
+        step = max(1, _CONTACT_BLOCK // self.theta.size)  # whole theta rows: bounded blocks
+        for a in range(0, i.size, step):
+            b = min(i.size, a + step)
+            xd = self._x(side, c[a:b, 0].astype(int), js[a:b])
+            xf = self._x(side, c[a:b, 1].astype(int), js[a:b])
+            n1[a:b], ang[a:b] = _first_contact(gap(xd, xf, c[a:b, 2:3], side), self.theta)
+        return n1, ang
 
     def evaluate(self, rows: np.ndarray, js: np.ndarray):
         """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
@@ -299,13 +345,24 @@ def window_batch(problem: Problem, designs: list[Design], *,
 
     ``closure_ok`` (N,) may pass the designs' form-closure verdicts when known.
     """
-    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     H0 = np.array([d.arrays()[0] for d in designs])
     O = np.array([d.arrays()[1] for d in designs])
     ok = closure_ok if closure_ok is not None else np.array([_closure_ok(d) for d in designs])
+    return _window_arrays(problem, H0, O, ok, resolution_deg=resolution_deg, friction=friction,
+                          max_mm=max_mm)
+
+
+def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray, *,
+                   resolution_deg: float = DEFAULT_RESOLUTION_DEG,
+                   friction: np.ndarray | None = None, max_mm: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`window_batch` for designs given as heights ``H0`` (N, 4) and offsets ``O`` (N, 2)."""
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
         max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
-    return _WindowEngine(problem, H0, O, ok, resolution_deg, fr).windows(max_mm)
+    if H0.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).windows(max_mm)
 
 
 def offset_response(problem: Problem, design: Design, delta: float, *,
