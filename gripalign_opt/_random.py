@@ -88,3 +88,19 @@ def random_design(problem: Problem, rng: np.random.Generator) -> Design:
     pts = {"A": point(int(rng.choice(right))), "B": point(int(rng.choice(right))),
            "A_prime": point(problem.n - 1), "B_prime": point(int(rng.choice(left)))}
     return Design.from_points(problem, pts, method="random")
+
+
+def random_part_race(seed: int, i: int, *, k: int = 6) -> tuple[int, bool, float, bool, float, str]:
+    """Part ``i`` of the sequence ``random_problem(default_rng(seed))``: the sampler at ``k``
+    against the optimiser.  Returns (i, sampler found, its best half-width, optimiser found,
+    its half-width, its message).  A top-level function, for process pools in tests."""
+    from .optimize import optimize_design
+    from .sampler import sample_designs
+
+    rng = np.random.default_rng(seed)
+    for _ in range(i + 1):
+        p = random_problem(rng)
+    s = sample_designs(p, k, progress=False)
+    o = optimize_design(p)
+    return (i, s.success, s.best.certificate.half_width_mm if s.success else 0.0,
+            o.success, o.half_width_mm, o.message)

@@ -201,7 +201,7 @@ class HeightsNLP:
     """
 
     def __init__(self, problem: Problem, *, n_theta: int = 29, beta: float = 200.0,
-                 margin_mm: float = 0.02, rows: int = 10, trust_mm: float = 3.0,
+                 margin_mm: float = 0.02, rows: int = 24, trust_mm: float = 3.0,
                  closure_floor: float = 0.002, ipopt_options: dict | None = None):
         self.problem = problem
         self.beta, self.margin, self.trust = float(beta), float(margin_mm), float(trust_mm)

@@ -263,7 +263,7 @@ def _fixture_ranges(nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
     out = np.zeros((2, 2))
     for j, idx, e in ((0, 2, br.e_B), (1, 3, br.e_B_prime)):
         a, b = _height_range(nlp.problem, e)
-        h = np.linspace(a, b, 401)
+        h = np.linspace(a, b, 161)
         X = np.repeat(x[:, None], h.size, axis=1)
         X[idx] = h
         ok = nlp.rows_hold(X, s, br)

@@ -231,16 +231,24 @@ def test_embedded_parts_agree_with_the_sampler_at_k20(name):
 
 
 def test_random_parts_window_at_least_the_sampler_at_k6():
-    """Fixed seed, 30 random parts: the optimised window >= the best sampled at k = 6."""
-    rng = np.random.default_rng(20261213)
+    """Fixed seed, 30 random parts: the optimised window >= the best sampled at k = 6
+    (to 0.02 mm: two window lattice steps), and the optimiser finds a design whenever the
+    sampler does.  Run on two processes."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+    from functools import partial
+
+    from gripalign_opt._random import random_part_race
+
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
+        rows = list(ex.map(partial(random_part_race, 20261213, k=6), range(30)))
     worse = []
-    for i in range(30):
-        p = random_problem(rng)
-        s, o = _sampler_vs_optimizer(p, 6)
-        if s.success:
-            assert o.success, f"part {i}: sampler found {len(s.designs)}, optimiser: {o.message}"
-            if o.half_width_mm < s.best.certificate.half_width_mm - 0.02:
-                worse.append((i, o.half_width_mm, s.best.certificate.half_width_mm))
-        if not o.success:
-            assert not s.success
+    for i, s_ok, s_hw, o_ok, o_hw, msg in rows:
+        if s_ok:
+            assert o_ok, f"part {i}: the sampler found designs, the optimiser: {msg}"
+            if o_hw < s_hw - 0.02:
+                worse.append((i, o_hw, s_hw))
+        if not o_ok:
+            assert not s_ok
     assert not worse, worse
+    assert sum(r[1] for r in rows) >= 20      # the check has teeth: most parts have designs
