@@ -343,7 +343,8 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     -------
     dict
         ``ratio`` (part 1), ``scaling`` (part 2, one entry per case), ``growth_k`` and
-        ``growth_n`` (part 3), ``sets_match``, ``quick``, ``ks``, ``total_s``.
+        ``growth_n`` (part 3), ``optimiser`` (part 4: its half-width and times against the
+        sampler's), ``sets_match``, ``quick``, ``ks``, ``total_s``.
         Times in s, memory in MB, half-widths in mm.
     """
     from . import embedded_parts, load_problem
@@ -615,10 +616,53 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     growth_k["explanation"] = why
     for line in why:
         say("  " + line)
+    # ------------------------------------------------------------------ 4. optimiser
+    say("")
+    say("4. the optimiser against the sampler on fig11 (optimize_design; one certificate judges "
+        "both; sampler times = its rank=True runs of part 2)")
+    from .optimize import optimize_design
+
+    p_cold = _fresh(fig11)
+    t0 = time.perf_counter()
+    r_cold = optimize_design(p_cold)
+    t_cold = time.perf_counter() - t0
+    warm = []
+    for _ in range(2 if quick else 3):
+        t0 = time.perf_counter()
+        r_warm = optimize_design(p_cold)
+        warm.append(time.perf_counter() - t0)
+    t_opt = min(warm)
+    hw = r_cold.half_width_mm if r_cold.success else 0.0
+    st = r_warm.stats
+    say(f"  optimiser: half-width {hw:.3f} mm, window {r_cold.offset_window_mm}; first call "
+        f"{t_cold:.2f} s (builds the NLP for the part, {r_cold.stats.build_s:.2f} s of it), "
+        f"repeat calls best of {len(warm)} {t_opt:.2f} s (NLP {st.nlp_s:.2f} s, closure LP "
+        f"{st.lp_s:.2f} s, certificate {st.certify_s:.2f} s; {st.starts} starts)")
+    rows_o = []
+    equal = None
+    for r in scaling:
+        if r.get("part") != "fig11" or not r.get("ranked"):
+            continue
+        hs = r.get("best_half_width_mm") or 0.0
+        ts = r["t_rank"]["total"]
+        rows_o.append([r["k"], hs, ts, hw / hs if hs else "-", ts / t_opt, ts / t_cold])
+        if equal is None and hs >= hw - 1e-9:
+            equal = (r["k"], ts)
+    _table(out, ["sampler k", "best half-width mm", "time s", "optimised / sampled width",
+                 "time / optimiser (repeat)", "time / optimiser (first)"], rows_o)
+    if equal is not None:
+        say(f"  equal quality: the sampler first reaches the optimiser's half-width at k = "
+            f"{equal[0]}: {equal[1] / t_opt:.0f}x the optimiser's repeat time")
+    elif rows_o:
+        say(f"  equal quality: the sampler does not reach the optimiser's half-width up to k = "
+            f"{rows_o[-1][0]}; the speed-up at equal quality is then more than "
+            f"{rows_o[-1][2] / t_opt:.0f}x (repeat calls) / {rows_o[-1][2] / t_cold:.0f}x "
+            "(first call)")
+    opt_out = {"half_width_mm": hw, "first_s": t_cold, "repeat_s": t_opt, "rows": rows_o}
     total = time.perf_counter() - t_start
     say("")
     say(f"total benchmark time: {total:.1f} s")
     return {"quick": quick, "ks": list(ks), "ratio": ratio, "sets_match": sets_match,
             "scaling": scaling, "growth_k": {"ks": kk, "exponents": growth_k, "local": local},
             "growth_n": {"k": k_n, "rows": rows_n, "exponents": growth_n},
-            "total_s": total}
+            "optimiser": opt_out, "total_s": total}

@@ -61,8 +61,8 @@ class Comparison:
         for r in self.rows[1:]:
             if r.half_width_mm > 0 and opt.half_width_mm > 0:
                 lines.append(f"optimised / sampled k={r.k}: half-width x"
-                             f"{opt.half_width_mm / r.half_width_mm:.2f}, time x"
-                             f"{r.time_s / max(opt.time_s, 1e-9):.1f} faster")
+                             f"{opt.half_width_mm / r.half_width_mm:.2f}; sampler time / "
+                             f"optimiser time = {r.time_s / max(opt.time_s, 1e-9):.2f}")
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:

@@ -49,6 +49,13 @@ def test_quick_bench_report_and_numbers():
     assert math.isclose(res["growth_k"]["exponents"]["pairs_tested"], 2.0, rel_tol=1e-9)
     assert len(res["growth_n"]["rows"]) >= 5
 
+    # part 4: the optimiser against the sampler, ratios from the same run
+    assert "4. the optimiser against the sampler" in text and "equal quality" in text
+    o = res["optimiser"]
+    assert o["half_width_mm"] > 0 and len(o["rows"]) == 2
+    for k_, hs, ts, wr, *_ in o["rows"]:
+        assert math.isclose(wr, o["half_width_mm"] / hs)
+
 
 def test_tip_set_rounds_to_nanometre_scale():
     class T:
