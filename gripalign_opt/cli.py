@@ -214,6 +214,12 @@ def _design_row(rank: int, d) -> str:
             f"{h['d_B_prime']:7.2f}  {o['x_AB']:7.2f} {o['x_A_prime_B_prime']:7.2f}")
 
 
+def _write_json(path: str, data) -> None:
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=1)
+        fh.write("\n")
+
+
 def _print_design(design) -> None:
     c = design.certificate
     h, o = design.heights, design.offsets
@@ -248,9 +254,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if args.output and res.success:
         out = res.design.to_dict() if sres is None else \
             [res.design.to_dict()] + ([sres.best.to_dict()] if sres.best is not None else [])
-        with open(args.output, "w", encoding="utf-8") as fh:
-            json.dump(out, fh, indent=1)
-            fh.write("\n")
+        _write_json(args.output, out)
     if args.json:
         d = res.to_dict()
         if sres is not None:
@@ -288,9 +292,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     problem = load_problem(args.part)
     cmp_ = compare(problem, args.ks, progress=False if args.no_progress else None)
     if args.output:
-        with open(args.output, "w", encoding="utf-8") as fh:
-            json.dump(cmp_.to_dict(), fh, indent=1)
-            fh.write("\n")
+        _write_json(args.output, cmp_.to_dict())
     if args.json:
         print(json.dumps(cmp_.to_dict(), indent=1))
     else:
@@ -306,9 +308,7 @@ def _cmd_map(args: argparse.Namespace) -> int:
     problem = load_problem(args.part)
     m = alignability_map(problem, n=args.n, progress=False if args.no_progress else None)
     if args.output:
-        with open(args.output, "w", encoding="utf-8") as fh:
-            json.dump(m.to_dict(), fh, indent=1)
-            fh.write("\n")
+        _write_json(args.output, m.to_dict())
     if args.json:
         print(json.dumps(m.to_dict(), indent=1))
         return 0
@@ -332,9 +332,7 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     res = sample_designs(problem, args.k, rank=not args.no_rank,
                          progress=False if args.no_progress else None)
     if args.output:
-        with open(args.output, "w", encoding="utf-8") as fh:
-            json.dump([d.to_dict() for d in res.designs], fh, indent=1)
-            fh.write("\n")
+        _write_json(args.output, [d.to_dict() for d in res.designs])
     if args.json:
         print(json.dumps(res.to_dict(), indent=1))
     else:

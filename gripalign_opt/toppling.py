@@ -562,10 +562,16 @@ def _theta_E_coefficients(problem: Problem, theta: np.ndarray, fr: np.ndarray
     at ``(d_A' cot(phi), d_A')``, see :func:`_mode_wrenches`), the determinant is
     ``t (cos beta cos a_s + sin beta sin a_s) - d_A' sin a_s (cot(phi) sin beta - cos beta)``.
     """
-    th = np.asarray(theta, dtype=float)[..., None]
+    return _det_coefficients(problem, np.asarray(theta, dtype=float)[..., None], fr[:, 0],
+                             fr[:, 1])
+
+
+def _det_coefficients(problem: Problem, th: np.ndarray, mu_s: np.ndarray, mu_t: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(c0, c1) of :func:`_theta_E_coefficients` for broadcasting angles and friction."""
     phi = problem.omega + th
-    alpha_t = np.arctan(fr[:, 1])
-    alpha_s = np.arctan(fr[:, 0])
+    alpha_t = np.arctan(mu_t)
+    alpha_s = np.arctan(mu_s)
     sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
     beta = phi - np.pi / 2 + sigma * alpha_t
     cb, sb = np.cos(beta), np.sin(beta)
@@ -646,15 +652,7 @@ def theta_E_many(problem: Problem, d_A_prime: np.ndarray, friction: np.ndarray |
 
 def _det_rows(problem: Problem, t: np.ndarray, d: np.ndarray, fr: np.ndarray) -> np.ndarray:
     """``det[b, W_A', W_P]`` row by row: angle ``t[i]``, height ``d[i]``, friction ``fr[i]``."""
-    phi = problem.omega + t
-    alpha_t = np.arctan(fr[:, 1])
-    alpha_s = np.arctan(fr[:, 0])
-    sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
-    beta = phi - np.pi / 2 + sigma * alpha_t
-    cb, sb = np.cos(beta), np.sin(beta)
-    tc = problem.rho * np.cos(problem.eta + t)
-    c0 = tc * (cb * np.cos(alpha_s) + sb * np.sin(alpha_s))
-    c1 = -np.sin(alpha_s) * (np.cos(phi) / np.sin(phi) * sb - cb)
+    c0, c1 = _det_coefficients(problem, t, fr[:, 0], fr[:, 1])
     return c0 + d * c1
 
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from gripalign_opt import GripAlignError, certify, example_design, load_design, load_problem
+from gripalign_opt import GripAlignError, certify, load_design, load_problem
 from gripalign_opt.design import ROLES, Design
 
 # The paper's Fig. 11 part (Sec. VIII), already in the canonical frame: P = (0, 0), e1 on the table.
@@ -67,16 +67,6 @@ def seg_distance(p, a, b):
 def fig11_spec():
     return {"name": "fig11", "vertices": FIG11_V.tolist(), "com": [21.9, 42.3],
             "resting_edge": 1, "theta_d_deg": 25.0}
-
-
-@pytest.fixture(scope="module")
-def fig11():
-    return load_problem("fig11")
-
-
-@pytest.fixture(scope="module")
-def fig12():
-    return example_design("fig12")
 
 
 @pytest.fixture(scope="module")

@@ -10,18 +10,12 @@ import pytest
 
 from gripalign_opt import (GripAlignError, certify, compare, load_problem, optimize_design,
                            pareto_front, sample_designs)
-from gripalign_opt._random import random_problem
 from gripalign_opt.closure import signed_minors
 from gripalign_opt.design import Design
 from gripalign_opt.lp import PositionClosureLP, closure_data
 from gripalign_opt.nlp import COPIES, Branch, HeightsNLP, _binding, _lines
 from gripalign_opt.geometry import chord, rotated_vertices
 from gripalign_opt.toppling import toppling_slacks_grid
-
-
-@pytest.fixture(scope="module")
-def fig11():
-    return load_problem("fig11")
 
 
 @pytest.fixture(scope="module")

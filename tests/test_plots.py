@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from gripalign_opt import GripAlignError, example_design, load_problem, plots
+from gripalign_opt import GripAlignError, load_problem, plots
 from gripalign_opt.cli import main
 from gripalign_opt.toppling import rolling_multipliers
 
@@ -40,16 +40,6 @@ def chord_ends(poly, h):
             if b[1] > a[1]:
                 right_edge = i
     return (min(xs), max(xs), right_edge) if xs else (np.nan, np.nan, None)
-
-
-@pytest.fixture(scope="module")
-def fig11():
-    return load_problem("fig11")
-
-
-@pytest.fixture(scope="module")
-def fig12():
-    return example_design("fig12")
 
 
 @pytest.fixture(autouse=True)

@@ -11,7 +11,6 @@ damping is stable and a stalled jaw presses with the full drive force.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -21,7 +21,7 @@ import numpy as np
 from ..design import Design, design_from_dict
 from ..errors import GripAlignError
 from ..problem import Problem
-from .core import OUTCOMES, SimResult, draw_friction, simulate
+from .core import OUTCOMES, draw_friction, simulate
 
 __all__ = ["SweepResult", "sweep", "yaw_sweep", "simulated_window", "default_offsets"]
 
@@ -167,27 +167,28 @@ def _bar(progress: bool, total: int, desc: str):
     return tqdm(total=total, desc=desc, unit="trial", leave=False)
 
 
-def run_tasks(design: Design, tasks: Sequence[tuple[float, float, float]], *, processes: int,
-              options: dict, progress: bool, desc: str = "simulating"
-              ) -> list[tuple[str, bool, float, float]]:
-    """Run ``(delta, mu_s, mu_t)`` trials of one design, in parallel when ``processes > 1``."""
+def pool_map(fn, tasks: Sequence, *, processes: int, progress: bool, desc: str,
+             initializer=None, initargs: tuple = (), chunksize: int | None = None) -> list:
+    """``[fn(t) for t in tasks]`` with a progress bar, on ``processes`` spawned workers when
+    ``processes > 1`` (``fn`` must be a top-level function); order kept."""
     bar = _bar(progress, len(tasks), desc)
     out = []
     try:
         if processes <= 1:
-            _init_worker(design.to_dict(), options)
+            if initializer is not None:
+                initializer(*initargs)
             for t in tasks:
-                out.append(_run_one(t))
+                out.append(fn(t))
                 if bar is not None:
                     bar.update()
         else:
             import multiprocessing as mp
 
             ctx = mp.get_context("spawn")
-            with ProcessPoolExecutor(processes, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(design.to_dict(), options)) as ex:
-                chunk = max(1, min(8, len(tasks) // (4 * processes)))
-                for res in ex.map(_run_one, tasks, chunksize=chunk):
+            chunk = chunksize or max(1, min(8, len(tasks) // (4 * processes)))
+            with ProcessPoolExecutor(processes, mp_context=ctx, initializer=initializer,
+                                     initargs=initargs) as ex:
+                for res in ex.map(fn, tasks, chunksize=chunk):
                     out.append(res)
                     if bar is not None:
                         bar.update()
@@ -195,6 +196,14 @@ def run_tasks(design: Design, tasks: Sequence[tuple[float, float, float]], *, pr
         if bar is not None:
             bar.close()
     return out
+
+
+def run_tasks(design: Design, tasks: Sequence[tuple[float, float, float]], *, processes: int,
+              options: dict, progress: bool, desc: str = "simulating"
+              ) -> list[tuple[str, bool, float, float]]:
+    """Run ``(delta, mu_s, mu_t)`` trials of one design, in parallel when ``processes > 1``."""
+    return pool_map(_run_one, tasks, processes=processes, progress=progress, desc=desc,
+                    initializer=_init_worker, initargs=(design.to_dict(), options))
 
 
 def sweep(problem: Problem, design: Design, *, offsets: Sequence[float] | None = None,
@@ -240,8 +249,13 @@ def sweep(problem: Problem, design: Design, *, offsets: Sequence[float] | None =
     t0 = time.perf_counter()
     res = run_tasks(design, tasks, processes=procs, options=opts, progress=progress,
                     desc=f"sweep ({engine})")
-    wall = time.perf_counter() - t0
-    K = offs.size
+    return _aggregate(offs, trials, res, engine, time.perf_counter() - t0, procs)
+
+
+def _aggregate(values: np.ndarray, trials: int, res: list, engine: str, wall: float,
+               procs: int, **extra: Any) -> SweepResult:
+    """Outcome counts, settled counts, final angles and windows per swept value."""
+    K = values.size
     counts = {o: np.zeros(K, int) for o in OUTCOMES}
     settled = np.zeros(K, int)
     theta = np.zeros((K, trials))
@@ -251,9 +265,9 @@ def sweep(problem: Problem, design: Design, *, offsets: Sequence[float] | None =
         settled[k] += bool(ok)
         theta[k, j] = th
     rate = counts["success"] / trials
-    return SweepResult(offs, trials, counts, settled, theta, simulated_window(offs, rate),
-                       simulated_window(offs, settled / trials), engine, wall,
-                       float(np.mean([r[3] for r in res])), procs)
+    return SweepResult(values, trials, counts, settled, theta, simulated_window(values, rate),
+                       simulated_window(values, settled / trials), engine, wall,
+                       float(np.mean([r[3] for r in res])), procs, **extra)
 
 
 def yaw_sweep(problem: Problem, design: Design, *, yaws_deg: Sequence[float] | None = None,
@@ -281,17 +295,5 @@ def yaw_sweep(problem: Problem, design: Design, *, yaws_deg: Sequence[float] | N
     t0 = time.perf_counter()
     res = run_tasks(design, tasks, processes=procs, options=opts, progress=progress,
                     desc="yaw sweep (mujoco3d)")
-    wall = time.perf_counter() - t0
-    K = yaws.size
-    counts = {o: np.zeros(K, int) for o in OUTCOMES}
-    settled = np.zeros(K, int)
-    theta = np.zeros((K, trials))
-    for i, (outcome, ok, th, _) in enumerate(res):
-        k, j = divmod(i, trials)
-        counts[outcome][k] += 1
-        settled[k] += bool(ok)
-        theta[k, j] = th
-    rate = counts["success"] / trials
-    return SweepResult(yaws, trials, counts, settled, theta, simulated_window(yaws, rate),
-                       simulated_window(yaws, settled / trials), "mujoco3d", wall,
-                       float(np.mean([r[3] for r in res])), procs, variable="yaw_deg")
+    return _aggregate(yaws, trials, res, "mujoco3d", time.perf_counter() - t0, procs,
+                      variable="yaw_deg")

@@ -17,7 +17,6 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -26,7 +25,7 @@ import numpy as np
 from ..design import Design, design_from_dict
 from ..problem import Problem
 from .core import draw_friction, simulate
-from .sweep import SweepResult, simulated_window, sweep
+from .sweep import SweepResult, pool_map, sweep
 
 __all__ = ["WindowComparison", "RandomComparison", "compare_windows", "compare_random",
            "classify_continuation", "main"]
@@ -92,30 +91,7 @@ def _random_task(task: tuple) -> dict:
 
 
 def _map(fn, tasks, processes: int, progress: bool, desc: str) -> list:
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(tasks), desc=desc, unit="trial", leave=False)
-    out = []
-    try:
-        if processes <= 1:
-            for t in tasks:
-                out.append(fn(t))
-                if bar is not None:
-                    bar.update()
-        else:
-            import multiprocessing as mp
-
-            with ProcessPoolExecutor(processes, mp_context=mp.get_context("spawn")) as ex:
-                for r in ex.map(fn, tasks, chunksize=4):
-                    out.append(r)
-                    if bar is not None:
-                        bar.update()
-    finally:
-        if bar is not None:
-            bar.close()
-    return out
+    return pool_map(fn, tasks, processes=processes, progress=progress, desc=desc, chunksize=4)
 
 
 def classify_continuation(model_first: str | None, theta_1: float | None, sim: dict,
