@@ -487,7 +487,7 @@ class HeightsNLP:
                 # extend the branch across a vertex only where the iterate sits on it: an
                 # extension adds rows on d_A' (the next edge must be feasible from its
                 # bottom), which should not bind while h is free inside one edge
-                near = 1e-4
+                near = max(2 * m, 0.1)   # mm; crossing a vertex is no failure
                 while (b > 0 and lo_v[b] <= zlo[vis[b]] and lo_v[b - 1] < zhi[vis[b - 1]]
                        and h[j] <= zlo[vis[b]] + near):
                     b -= 1

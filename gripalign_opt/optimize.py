@@ -211,11 +211,12 @@ def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> tuple[floa
 
 
 def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 15
-                   ) -> tuple[np.ndarray, float]:
+                   ) -> tuple[np.ndarray, float, bool]:
     """A start for (d_B, d_B') at the toppling pair x[:2]: on ``n`` heights per edge, the
     exact accessibility slack of each tip (``certificate._access_conditions``, 0.5 deg
     steps); among the pairs in form closure with the branch's sign, the one with the largest
-    smaller slack.  Returns the start and that slack (>= 0: a nominal design)."""
+    smaller slack.  Returns the start, that slack (>= 0: a nominal design) and whether the
+    start is in form closure."""
     p = nlp.problem
     td = p.theta_d
     theta = theta_grid(td, 0.5)
@@ -254,7 +255,7 @@ def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 15
     if ok.any():
         score = np.where(ok, score, -np.inf)
     k = np.unravel_index(int(np.argmax(score)), score.shape)
-    return np.array([x[0], x[1], HB[k], HBp[k]]), float(score[k])
+    return np.array([x[0], x[1], HB[k], HBp[k]]), float(score[k]), bool(ok[k])
 
 
 def _fixture_ranges(nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
@@ -404,26 +405,26 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                     for hA, hAp in pairs:
                         x0 = np.array([hA, hAp, np.mean(_height_range(problem, eB)),
                                        np.mean(_height_range(problem, eBp))])
+                        # a nominal start on a coarse grid of the fixturing heights (IPOPT
+                        # converges fast from it); form closure on that grid, else by the
+                        # exact LP over the edges
+                        br = Branch(eA, eB, eBp)
                         t0 = time.perf_counter()
-                        cl, sigma = _closure_possible(problem, x0, Branch(eA, eB, eBp))
-                        timers["lp"] += time.perf_counter() - t0
-                        if not cl > 1e-9:
-                            continue
-                        closure_seen = True
-                        br = Branch(eA, eB, eBp, sigma)
-                        # a nominal start on a coarse grid of the fixturing heights; IPOPT
-                        # converges fast from it
-                        t0 = time.perf_counter()
-                        x0, worst = _fixture_start(nlp, x0, br)
+                        x0, worst, fc = _fixture_start(nlp, x0, br)
                         timers["nlp"] += time.perf_counter() - t0
-                        # the sign of the signed minors depends on more than the edges (A
-                        # and B on one edge swap it with their order): take the start's
-                        try:
+                        if fc:
+                            # the sign of the signed minors depends on more than the edges
+                            # (A and B on one edge swap it with their order): the start's
                             lam = signed_minors(Design.from_heights(problem, *x0).wrench())
-                            if np.all(lam > 0) or np.all(lam < 0):
-                                br = Branch(eA, eB, eBp, int(np.sign(lam[0])))
-                        except GripAlignError:
-                            pass
+                            br = Branch(eA, eB, eBp, int(np.sign(lam[0])))
+                        else:
+                            t0 = time.perf_counter()
+                            cl, sigma = _closure_possible(problem, x0, br)
+                            timers["lp"] += time.perf_counter() - t0
+                            if not cl > 1e-9:
+                                continue
+                            br = Branch(eA, eB, eBp, sigma)
+                        closure_seen = True
                         alts.append((x0, br))
                         worst_best = max(worst_best, worst)
                     if not alts:
@@ -465,7 +466,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                    "tips within the orientation tolerance, from any start")
             break
         sols.sort(key=lambda t: -t[0].s)
-        for sol, br in sols if keep_candidates else sols[:3]:
+        for sol, br in sols if keep_candidates else sols[:8]:
             s_eff = max(sol.s - window_slack_mm, 0.0)
             t0 = time.perf_counter()
             x, lp_status, _ = _with_best_closure(problem, nlp, sol.heights, s_eff, br)
@@ -487,11 +488,9 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                 if best is None or key > best[0]:
                     best = (key, dc, sol, br)
                 break
-            # the next NLP solution can only win if its half-width could beat the best
-            if not keep_candidates and best is not None:
-                nxt = [q for q, _ in sols if q.s < sol.s]
-                if not nxt or nxt[0].s + 0.01 < best[0][0]:
-                    break
+            # no early stop: the certified window can exceed the NLP's conservative s by
+            # far (many_vertices: 0.3 mm in the NLP, 1.1 mm certified), so the best eight
+            # NLP solutions are all judged
         if best is not None:
             break
         why = "every NLP solution failed the exact certificate, even after refining the grid"
