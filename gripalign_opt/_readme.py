@@ -27,10 +27,12 @@ def _subparsers(ap: argparse.ArgumentParser) -> argparse._SubParsersAction:
 def _arg_name(a: argparse.Action) -> str:
     if not a.option_strings:
         name = a.metavar or a.dest
-        return f"[{name}]" if a.nargs == "?" else name
+        return {"?": f"[{name}]", "*": f"[{name} ...]"}.get(a.nargs, name)
     if a.nargs == 0:
         return ", ".join(a.option_strings)
     mv = a.metavar or (a.dest.upper())
+    if isinstance(mv, tuple):  # nargs=3 with a metavar per value, e.g. LO HI STEP
+        mv = " ".join(mv)
     if a.choices is not None and a.metavar is None:
         mv = "{" + ",".join(map(str, a.choices)) + "}"
     return ", ".join(f"{o} {mv}" for o in a.option_strings)

@@ -10,7 +10,8 @@ The plotted data can be read back: each data line carries a ``gid`` (e.g. ``"R"`
 
 Functions that draw results of other modules (the optimiser's Pareto front and
 alignability map, the simulator's success rates) take plain arrays and mappings, so they
-do not depend on those modules.
+do not depend on those modules; :func:`plot_pareto_front`, :func:`plot_map` and
+:func:`plot_sweeps` take the result objects themselves and hand their arrays on.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
     from .sampler import SampleResult
+    from .sim.sweep import SweepResult
+    from .tradeoffs import AlignabilityMap, ParetoFront
 
 __all__ = [
     "plot_functions",
@@ -43,6 +46,9 @@ __all__ = [
     "plot_pareto",
     "plot_alignability_map",
     "plot_success_rate",
+    "plot_pareto_front",
+    "plot_map",
+    "plot_sweeps",
     "lines_by_gid",
     "jaw_faces",
     "tip_positions",
@@ -772,5 +778,62 @@ def plot_success_rate(curves: Mapping[str, tuple[Any, Any]], *,
     ax.set_ylabel("success rate (%)")
     ax.set_title("alignment success against height offset")
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower center", fontsize=8)
+    # outside the axes: the curves fill the whole plot from 0 % to 100 %
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    return ax
+
+
+# ---------------------------------------------------------------- result objects
+def plot_pareto_front(front: "ParetoFront", *, ax: "Axes | None" = None) -> "Axes":
+    """:func:`plot_pareto` of a :func:`tradeoffs.pareto_front` result.
+
+    The points are the front's certified designs (half-width in mm against closure
+    margin); the largest half-width is the optimiser's design.
+    """
+    ax = plot_pareto(front.half_width_mm, front.closure_margin, ax=ax)
+    # every point of a ParetoFront is on the front: the grey "designs" entry would repeat it
+    lines_by_gid(ax)["points"].set_label("_nolegend_")
+    k = int(np.argmax(front.half_width_mm))
+    ax.annotate("optimiser's design", (front.closure_margin[k], front.half_width_mm[k]),
+                xytext=(8, -14), textcoords="offset points", fontsize=8)
+    ax.set_title("offset window against closure margin (certified designs)")
+    ax.legend(loc="upper right", fontsize=8)
+    return ax
+
+
+def plot_map(amap: "AlignabilityMap", *, ax: "Axes | None" = None) -> "Axes":
+    """:func:`plot_alignability_map` of a :func:`tradeoffs.alignability_map` result.
+
+    Angles without a design (half-width 0) are marked on the θ axis by what rules them
+    out; θ_C is drawn as a vertical line.  Where a design exists the map's ``limiting``
+    names the binding conditions, which are not drawn.
+    """
+    hw = np.asarray(amap.half_width_mm, dtype=float)
+    lim = [s if h <= 0 else None for s, h in zip(amap.limiting, hw)]
+    ax = plot_alignability_map(amap.theta_d_deg, hw, lim, ax=ax)
+    _mark_angles(ax, [("θ_C", amap.theta_C_deg)], amap.theta_l_deg)
+    ax.set_xlim(0, amap.theta_l_deg)
+    return ax
+
+
+def plot_sweeps(sweeps: "Mapping[str, SweepResult]", *,
+                model_windows: Mapping[str, tuple[float, float]] | None = None,
+                ax: "Axes | None" = None) -> "Axes":
+    """:func:`plot_success_rate` of simulated sweeps (:func:`sim.sweep`), one per design.
+
+    Parameters
+    ----------
+    sweeps : mapping
+        Design name -> SweepResult; its offsets (mm) and strict success rates are drawn.
+    model_windows : mapping, optional
+        Design name -> the certificate's offset window (mm).
+    ax : matplotlib Axes, optional
+    """
+    if not sweeps:
+        raise GripAlignError("sweeps: expected at least one design")
+    curves = {name: (s.offsets, s.success_rate) for name, s in sweeps.items()}
+    ax = plot_success_rate(curves, model_windows=model_windows, ax=ax)
+    trials = sorted({s.trials for s in sweeps.values()})
+    ax.set_title("simulated success against height offset ("
+                 + "/".join(map(str, trials)) + " trials per offset)")
     return ax

@@ -62,6 +62,9 @@ def animate_trial(result: SimResult, path: str, *, fps: int = 25, every: int = 2
     ax.set_ylim(-5, V[:, 1].max() + 0.3 * span)
     ax.set_aspect("equal")
     ax.axhline(0, color="k", lw=1)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm) above the table")
+    fig.subplots_adjust(left=0.16, bottom=0.14)
     part = Polygon(V, closed=True, fc="0.8", ec="k")
     ax.add_patch(part)
     tips = {}
