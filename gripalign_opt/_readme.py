@@ -92,7 +92,7 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
     """Draw the README tour's figures (:data:`FIGURES`) into ``outdir``; returns the paths.
 
     The Fig. 11 part with the paper's Fig. 12 design; the region (``grid`` points per axis)
-    with the sampler at k = 5.
+    with the sampler at k = 5 and the optimised design.
     """
     import matplotlib
 
@@ -101,6 +101,7 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
 
     from . import plots
     from .design import example_design
+    from .optimize import optimize_design
     from .sampler import sample_designs
 
     out = Path(outdir)
@@ -118,8 +119,9 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
     save(plots.plot_toppling(problem, design).figure, FIGURES[0])
     save(plots.plot_design_pair(problem, design), FIGURES[1])
     res = sample_designs(problem, 5, progress=False)
-    save(plots.plot_feasible_region(problem, sample=res, optimum=res.best,
-                                    optimum_label="best sampled design", n=grid).figure,
+    opt = optimize_design(problem)
+    save(plots.plot_feasible_region(problem, sample=res, optimum=opt.design,
+                                    optimum_label="optimised design", n=grid).figure,
          FIGURES[2])
     return paths
 

@@ -95,6 +95,9 @@ def test_cli_plot_result_kinds(tmp_path, capsys):
     out = tmp_path / "p.svg"
     assert main(["plot", "pareto", "fig11", "--n", "2", "-o", str(out)]) == 0
     assert out.read_bytes().startswith(b"<?xml")
+    out_map = tmp_path / "m.pdf"
+    assert main(["plot", "map", "fig11", "--n", "1", "-o", str(out_map)]) == 0
+    assert out_map.read_bytes()[:4] == b"%PDF"
     gif = tmp_path / "a.gif"
     assert main(["plot", "animate", "--example", "fig12", "-o", str(gif)]) == 0
     from PIL import Image
