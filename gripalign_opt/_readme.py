@@ -112,7 +112,7 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
 
     def save(fig, name):
         path = out / name
-        fig.savefig(path, dpi=dpi)
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")  # keep the legends below the axes
         plt.close(fig)
         paths.append(path)
 

@@ -92,7 +92,8 @@ def save_figure(fig: "Figure", path: str, *, dpi: int = 150) -> None:
     suffix = str(path).rsplit(".", 1)[-1].lower() if "." in str(path) else ""
     if suffix not in ("png", "svg", "pdf"):
         raise GripAlignError(f"-o: output must end in .png, .svg or .pdf, got {path!r}")
-    fig.savefig(path, dpi=dpi, format=suffix)
+    # tight: legends placed outside the axes (right or below) stay inside the file
+    fig.savefig(path, dpi=dpi, format=suffix, bbox_inches="tight")
 
 
 def _mark_angles(ax: "Axes", marks: Sequence[tuple[str, float]], xmax: float) -> None:
@@ -440,6 +441,7 @@ def plot_design(problem: Problem, design: Design, *, theta_deg: float | None = N
         ax.annotate("", xy=(face + sgn * (plate + 0.07 * span), (zlo + zhi) / 2),
                     xytext=(face + sgn * (plate + 0.01 * span), (zlo + zhi) / 2),
                     arrowprops=dict(arrowstyle="<-", color="0.3"))
+    placed: list[np.ndarray] = []
     for role in ROLES:
         p = tips[role]
         if not np.isfinite(p[0]):
@@ -447,7 +449,12 @@ def plot_design(problem: Problem, design: Design, *, theta_deg: float | None = N
         ax.plot(*p, marker="o", ms=7, color=_ROLE_COLOR[role], mec="black", ls="none",
                 gid=f"tip:{role}", label=f"{_ROLE_LABEL[role]}  ({p[0]:.1f}, {p[1]:.1f}) mm")
         dx = 0.035 * span * (1 if role in ("A", "B") else -1)
-        ax.text(p[0] + dx, p[1] + 0.03 * span, _ROLE_LABEL[role], fontsize=10, weight="bold",
+        q = np.array([p[0] + dx, p[1] + 0.03 * span])
+        # two tips a few mm apart (A and B on one edge): the second label goes below its tip
+        if any(np.hypot(*(q - r)) < 0.06 * span for r in placed):
+            q = np.array([p[0] + dx, p[1] - 0.07 * span])
+        placed.append(q)
+        ax.text(q[0], q[1], _ROLE_LABEL[role], fontsize=10, weight="bold",
                 color=_ROLE_COLOR[role], ha="center")
     ax.set_aspect("equal")
     ax.set_xlim(x0, x1)
