@@ -92,6 +92,18 @@ def test_cli_plot_result_kinds(tmp_path, capsys):
                  "-0.5", "0.5", "0.5", "--processes", "1", "-o", str(out)]) == 0
     assert out.read_bytes()[:4] == b"\x89PNG"
     assert "model window [-" in capsys.readouterr().out
+    # no design given: the part's optimised and sampled designs, and for fig11 the paper's
+    assert main(["plot", "success", "--k", "3", "--trials", "1", "--offsets", "0", "0", "1",
+                 "--processes", "1", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in ("optimised:", "sampled (k = 3):", "paper (Fig. 12):"):
+        assert name in printed
+    dj = tmp_path / "d.json"
+    assert main(["check", "--example", "fig12", "--no-window", "-o", str(dj)]) == 0
+    capsys.readouterr()
+    assert main(["plot", "success", str(dj), str(dj), "--trials", "1", "--offsets", "0", "0",
+                 "1", "--processes", "1", "-o", str(out)]) == 0
+    assert "2: paper" in capsys.readouterr().out
     out = tmp_path / "p.svg"
     assert main(["plot", "pareto", "fig11", "--n", "2", "-o", str(out)]) == 0
     assert out.read_bytes().startswith(b"<?xml")
