@@ -27,10 +27,12 @@ def _subparsers(ap: argparse.ArgumentParser) -> argparse._SubParsersAction:
 def _arg_name(a: argparse.Action) -> str:
     if not a.option_strings:
         name = a.metavar or a.dest
-        return f"[{name}]" if a.nargs == "?" else name
+        return {"?": f"[{name}]", "*": f"[{name} ...]"}.get(a.nargs, name)
     if a.nargs == 0:
         return ", ".join(a.option_strings)
     mv = a.metavar or (a.dest.upper())
+    if isinstance(mv, tuple):  # nargs=3 with a metavar per value, e.g. LO HI STEP
+        mv = " ".join(mv)
     if a.choices is not None and a.metavar is None:
         mv = "{" + ",".join(map(str, a.choices)) + "}"
     return ", ".join(f"{o} {mv}" for o in a.option_strings)
@@ -90,7 +92,7 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
     """Draw the README tour's figures (:data:`FIGURES`) into ``outdir``; returns the paths.
 
     The Fig. 11 part with the paper's Fig. 12 design; the region (``grid`` points per axis)
-    with the sampler at k = 5.
+    with the sampler at k = 5 and the optimised design.
     """
     import matplotlib
 
@@ -99,6 +101,7 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
 
     from . import plots
     from .design import example_design
+    from .optimize import optimize_design
     from .sampler import sample_designs
 
     out = Path(outdir)
@@ -109,15 +112,16 @@ def make_figures(outdir: str | Path, *, dpi: int = 100, grid: int = 70) -> list[
 
     def save(fig, name):
         path = out / name
-        fig.savefig(path, dpi=dpi)
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")  # keep the legends below the axes
         plt.close(fig)
         paths.append(path)
 
     save(plots.plot_toppling(problem, design).figure, FIGURES[0])
     save(plots.plot_design_pair(problem, design), FIGURES[1])
     res = sample_designs(problem, 5, progress=False)
-    save(plots.plot_feasible_region(problem, sample=res, optimum=res.best,
-                                    optimum_label="best sampled design", n=grid).figure,
+    opt = optimize_design(problem)
+    save(plots.plot_feasible_region(problem, sample=res, optimum=opt.design,
+                                    optimum_label="optimised design", n=grid).figure,
          FIGURES[2])
     return paths
 
