@@ -4,14 +4,16 @@
 
 1. **Starts.**  A coarse scan of toppling pairs (d_A, d_A') on the NLP's theta grid picks,
    for each visible edge that A may touch at theta_d, the pair with the largest toppling
-   margin; each is combined with every fixturing branch (B on a visible edge, B' on an
-   invisible edge) for which the closure LP finds form closure somewhere on the edges.
+   margin (and fallbacks); each is combined with every fixturing branch (B on a visible
+   edge, B' on an invisible one) whose fixturing heights, on a coarse grid of exact
+   accessibility, can give form closure (the closure LP decides where the grid cannot).
 2. **NLP** (:class:`nlp.HeightsNLP`, IPOPT) from each start: maximise the robust half-width.
 3. **LP** (:class:`lp.PositionClosureLP`, Clarabel): keeping the other heights, move B and
    B' within the ranges where the NLP's rows still hold at the half-width found (less
    ``window_slack_mm``) so as to maximise the form-closure margin.
-4. **Judge.**  ``certify`` the result; if it fails (grid or smoothing error), refine the NLP
-   (finer grid, larger margin) and solve again; a design that fails is never returned.
+4. **Judge.**  ``certify`` the results of the best eight NLP solutions, keep the best
+   certified; if all fail (grid or smoothing error), refine the NLP (finer grid, larger
+   margin) from them and solve again; a design that fails is never returned.
 """
 
 from __future__ import annotations
