@@ -399,8 +399,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             if not starts:
                 return fail("infeasible", why, limiting=(
                     "pushing phase" if "A'" in why else "toppling (15)-(16)",))
-            ready: list[list[tuple[np.ndarray, Branch]]] = []
-            deferred: list[tuple[float, list[tuple[np.ndarray, Branch]]]] = []
+            ready: list[list[tuple[np.ndarray, Branch, float]]] = []
+            deferred: list[tuple[float, list[tuple[np.ndarray, Branch, float]]]] = []
             for eA, pairs in starts.items():
                 for eB, eBp in itertools.product(vis, inv):
                     alts, worst_best, br = [], -np.inf, None
@@ -427,7 +427,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                                 continue
                             br = Branch(eA, eB, eBp, sigma)
                         closure_seen = True
-                        alts.append((x0, br))
+                        alts.append((x0, br, worst))
                         worst_best = max(worst_best, worst)
                     if not alts:
                         continue
@@ -438,25 +438,44 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                         deferred.append((worst_best, alts))
         else:
             # refine from the solutions that failed the judge, on the finer grid
-            ready, deferred = [[(q.heights, b)] for q, b in failed], []
+            ready, deferred = [[(q.heights, b, 0.0)] for q, b in failed], []
         deferred.sort(key=lambda t: -t[0])
+
+        def run(x0: np.ndarray, br: Branch) -> NLPSolution:
+            nonlocal n_starts, iters, outer
+            n_starts += 1
+            t0 = time.perf_counter()
+            sol = nlp.solve(x0, br)
+            timers["nlp"] += time.perf_counter() - t0
+            iters += sol.iterations
+            outer += sol.outer
+            statuses.append(sol.status)
+            return sol
+
         if refine == 0:
             # the least violated start, to say what rules designs out if all fail
             first = ready[0] if ready else (deferred[0][1] if deferred else None)
             best_start = first[0] if first else None
         for group in (ready, [a for _, a in deferred]):
+            rest: list[tuple[float, list[tuple[np.ndarray, Branch, float]]]] = []
             for alts in group:
-                for x0, br in alts:     # fallback toppling pairs until one solve succeeds
-                    n_starts += 1
-                    t0 = time.perf_counter()
-                    sol = nlp.solve(x0, br)
-                    timers["nlp"] += time.perf_counter() - t0
-                    iters += sol.iterations
-                    outer += sol.outer
-                    statuses.append(sol.status)
+                for i, (x0, br, _) in enumerate(alts):  # fallback pairs until one succeeds
+                    sol = run(x0, br)
                     if sol.success:
                         sols.append((sol, br))
+                        rest.append((sol.s, alts[i + 1:]))
                         break
+            # the two most promising branches also from their other toppling pairs: the
+            # NLP is local, and another basin of one branch can be far better
+            # (many_vertices: 1.77 mm from the first pair, 2.9 mm from the third)
+            rest.sort(key=lambda t: -t[0])
+            for _, more in rest[:2]:
+                for x0, br, w0 in more:
+                    if w0 < 0:
+                        continue    # no nominally feasible start: likely a slow infeasible solve
+                    sol = run(x0, br)
+                    if sol.success:
+                        sols.append((sol, br))
             if sols:
                 break
         if refine == 0 and not closure_seen:
@@ -468,7 +487,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                    "tips within the orientation tolerance, from any start")
             break
         sols.sort(key=lambda t: -t[0].s)
-        for sol, br in sols if keep_candidates else sols[:8]:
+        for sol, br in sols if keep_candidates else sols[:4]:
             s_eff = max(sol.s - window_slack_mm, 0.0)
             t0 = time.perf_counter()
             x, lp_status, _ = _with_best_closure(problem, nlp, sol.heights, s_eff, br)
@@ -491,7 +510,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                     best = (key, dc, sol, br)
                 break
             # no early stop: the certified window can exceed the NLP's conservative s by
-            # far (many_vertices: 0.3 mm in the NLP, 1.1 mm certified), so the best eight
+            # far (many_vertices: 0.3 mm in the NLP, 1.1 mm certified), so the best four
             # NLP solutions are all judged
         if best is not None:
             break
