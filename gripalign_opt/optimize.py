@@ -107,10 +107,19 @@ class OptimizeResult:
 _NLPS: dict[tuple, HeightsNLP] = {}
 
 
+def _task_key(problem: Problem) -> tuple:
+    """Everything of a problem that the NLP depends on (canonical data), so that equal tasks
+    loaded twice share one built NLP."""
+    f = problem.friction
+    return (problem.vertices.tobytes(), problem.com.tobytes(), problem.theta_d,
+            (f.mu_s_max, f.mu_t_min, f.mu_t_max), problem.clearance,
+            problem.orientation_tolerance)
+
+
 def _nlp_for(problem: Problem, n_theta: int, margin: float) -> tuple[HeightsNLP, float]:
-    key = (id(problem), n_theta, margin)
+    key = (_task_key(problem), n_theta, margin)
     nlp = _NLPS.get(key)
-    if nlp is not None and nlp.problem is problem:
+    if nlp is not None:
         return nlp, 0.0
     t0 = time.perf_counter()
     if len(_NLPS) > 16:
