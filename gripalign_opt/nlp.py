@@ -197,7 +197,7 @@ class HeightsNLP:
     margin_mm : float
         Slack required of every height row on the grid (absorbs the grid's error).
     rows : int
-        Toppling rows per (copy, angle); grown automatically.
+        Toppling rows per copy (after pruning); grown automatically.
     """
 
     def __init__(self, problem: Problem, *, n_theta: int = 29, beta: float = 200.0,
@@ -210,7 +210,7 @@ class HeightsNLP:
         p = problem
         td, tol = p.theta_d, p.orientation_tolerance
         self.theta_top = min(td + tol, p.theta_C - math.radians(0.05))
-        # the contact angles theta_d - tol ... theta_f are grid points: a copy that meets a
+        # the contact angles theta_d - tol ... theta_top are grid points: a copy that meets a
         # fixturing tip at one of them needs toppling only up to there
         lo_c = max(td - tol, 0.5 * td)
         th_c = np.linspace(lo_c, td, 5)
@@ -224,15 +224,14 @@ class HeightsNLP:
         self.fr = p.friction.grid()
         self.table = rolling_table(p, self.th_T, self.fr)
         self.VT = rotated_vertices(p, self.th_T)
-        # gaps: nominal on (0, theta_d); the copies up to theta_d - tol; contact by theta_f
-        # the copies must not touch a fixturing tip before theta_d - tol: that angle is a
-        # grid point, and the grid is denser toward theta_d where the gaps close
+        # gaps: nominal on (0, theta_d); the copies must not touch a fixturing tip before
+        # theta_d - tol: that angle is a grid point, and the grid is denser toward theta_d
+        # where the gaps close
         n1 = max(int(round(n_theta * (td - tol) / td)), 4)
         th_F = np.concatenate([np.linspace(0.0, td - tol, n1),
                                np.linspace(td - tol, td, max(n_theta - n1, 4))[1:-1]])
         self.th_F = th_F
         self.copy_F = th_F <= td - tol + 1e-12
-        self.theta_f = min(td + tol, self.theta_top)
         self.push = self._pushing_interval()
         self.rows = int(rows)
         self._memo: dict = {}
@@ -282,7 +281,6 @@ class HeightsNLP:
         sigma = opti.parameter()
         x0 = opti.parameter(4)
         s0 = opti.parameter()
-        self._par = {"TA": TA, "TB": TB, "TC": TC, "A": PA, "B": PB, "Bp": PBp, "x0": x0, "s0": s0}
         td = p.theta_d
         cvec = cs.DM(COPIES)
 
@@ -351,8 +349,7 @@ class HeightsNLP:
         XL, KL = _lines(VF, "left")
         nR = np.maximum((XR < _BIG / 2).sum(1), 1)
         nL = np.maximum((XL > -_BIG / 2).sum(1), 1)
-        a_n = rotated_vertices(p, self.th_F)[:, -1]      # v_n; e_n runs v_n -> P = origin
-        kn = a_n[:, 0] / a_n[:, 1]                        # x = kn h on e_n
+        kn = VF[:, -1, 0] / VF[:, -1, 1]                  # e_n runs v_n -> P: x = kn h
 
         def smin(X0, K, h):   # <= min_i (X0_i + K_i h), error <= ln(m)/beta
             return -_lse(-b * (cs.DM(X0) + cs.DM(K) * h)) / b
@@ -390,29 +387,28 @@ class HeightsNLP:
             for (c, g), r in zip(self._gap_rows, rws):
                 what = "accessibility" if c == 0 else "no early contact"
                 add(r, f"{what} {who}, copy {c:+.2f}, theta {math.degrees(self.th_F[g]):.2f} deg")
-        # the shifted copies meet a fixturing tip by theta_d (selector SE = 1; their toppling
-        # rows then stop at theta_d) or else by theta_f = theta_d + tol
-        def contact(theta: float, above, jc: int, c: float):
-            Vc = rotated_vertices(p, theta)
-            XRc, KRc = _lines(Vc, "right")
-            XLc, KLc = _lines(Vc, "left")
-            vn = Vc[0, -1]
-            errR = math.log(max((XRc < _BIG / 2).sum(), 1)) / b
-            hA_, hB_ = dA + c * s, dB + c * s
-            hAp_, hBp_ = dAp + c * s, dBp + c * s
-            gB_hi = smin(XRc[0], KRc[0], hA_) + errR + x_AB - smin(XRc[0], KRc[0], hB_)
-            gBp_hi = smax(XLc[0], KLc[0], hBp_) - vn[0] / vn[1] * hAp_ - x_ApBp
-            # a tip above the part cannot be the one that stops it
-            both = cs.vertcat(gB_hi + 1e3 * above[jc], gBp_hi + 1e3 * above[J + jc])
-            return -m + _lse(-b * both) / b - math.log(2) / b
-
-        self._top_c = rotated_vertices(p, self.th_c)[:, :, 1].max(axis=1)
+        # each shifted copy meets a fixturing tip at its contact angle th_c[k] (one-hot
+        # selector SE, from the exact gaps at the branch point): there min(c_B, c_B') <= -m,
+        # with upper bounds of both gaps
+        Vc = rotated_vertices(p, self.th_c)
+        XRc, KRc = _lines(Vc, "right")
+        XLc, KLc = _lines(Vc, "left")
+        knc = Vc[:, -1, 0] / Vc[:, -1, 1]
+        errR = np.log(np.maximum((XRc < _BIG / 2).sum(1), 1)) / b
+        self._top_c = Vc[:, :, 1].max(axis=1)
         for jc, c in enumerate(COPIES):
             if c == 0:
                 continue    # the nominal design meets both tips at theta_d by construction
+            hA_, hB_ = dA + c * s, dB + c * s
+            hAp_, hBp_ = dAp + c * s, dBp + c * s
             row = 0
-            for k, th in enumerate(self.th_c):
-                row = row + SE[jc * K + k] * contact(float(th), SF[:, k], jc, c)
+            for k in range(K):
+                gB_hi = (smin(XRc[k], KRc[k], hA_) + errR[k] + x_AB
+                         - smin(XRc[k], KRc[k], hB_))
+                gBp_hi = smax(XLc[k], KLc[k], hBp_) - knc[k] * hAp_ - x_ApBp
+                # a tip above the part cannot be the one that stops it
+                both = cs.vertcat(gB_hi + 1e3 * SF[jc, k], gBp_hi + 1e3 * SF[J + jc, k])
+                row = row + SE[jc * K + k] * (-m + _lse(-b * both) / b - math.log(2) / b)
             add(row, f"fixturing contact within the tolerance, copy {c:+.2f}")
         # --- trust region around the branch point
         n_model = len(names)
@@ -638,6 +634,15 @@ class HeightsNLP:
             rows, need = self._topple_rows(*args)
         return rows, need
 
+    def _args(self, x: np.ndarray, s: float, branch: Branch, rows: np.ndarray,
+              sel: tuple[np.ndarray, ...]) -> tuple:
+        """Inputs of the solver and row Functions: the iterate (or columns of iterates), the
+        branch rows, the edge data at theta_d, the trust centre, the selectors, the sign."""
+        p = self.problem
+        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
+        return (x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, x, s, *sel[:4],
+                float(branch.sigma))
+
     def rows_hold(self, X: np.ndarray, s: float, branch: Branch, *, tol: float = 1e-7
                   ) -> np.ndarray:
         """Whether the model's rows hold for each column of ``X`` (4, N) at half-width ``s``.
@@ -649,7 +654,6 @@ class HeightsNLP:
 
     def worst_row(self, X: np.ndarray, s: float, branch: Branch) -> np.ndarray:
         """The smallest row value (mm-like; negative = violated) for each column of X."""
-        p = self.problem
         X = np.asarray(X, dtype=float)
         sel = self._selectors(X, s)
         late = sel[4]
@@ -657,26 +661,21 @@ class HeightsNLP:
         # a column whose copies meet a tip later than the first column's lacks toppling
         # rows for the angles in between: refuse it
         unsure = np.any(late > late[:, :1], axis=0)
-        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
         N = X.shape[1]
         f = self._maps.get(N)
         if f is None:
             f = self._maps[N] = self._rows.map(N)
         # inputs of the unmapped size are broadcast over the N columns by casadi
-        g = np.array(f(X, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, X, s,
-                       *sel[:4], float(branch.sigma)))
+        g = np.array(f(*self._args(X, s, branch, rows, sel)))
         return np.where((need <= self.rows) & ~unsure, g.min(axis=0), -np.inf)
 
     def binding(self, x: np.ndarray, s: float, branch: Branch, *, tol: float = 1e-5
                 ) -> tuple[str, ...]:
         """Kinds of the model's rows that bind (or fail) at (x, s), most violated first:
         the conditions that limit the half-width there."""
-        p = self.problem
         sel = self._selectors(x[:, None], s)
         rows, _ = self._rows_at(x, s, sel[4][:, 0])
-        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
-        g = np.array(self._rows(x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars,
-                                x, s, *sel[:4], float(branch.sigma))).ravel()
+        g = np.array(self._rows(*self._args(x, s, branch, rows, sel))).ravel()
         out: list[str] = []
         for i in np.argsort(g):
             if g[i] > tol:
@@ -696,8 +695,6 @@ class HeightsNLP:
         """
         import time
         t0 = time.perf_counter()
-        p = self.problem
-        pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
         x = np.asarray(x_start, dtype=float).copy()
         s = float(s_start)
         iters, status, ok = 0, "not started", False
@@ -712,8 +709,7 @@ class HeightsNLP:
             if (prev is not None and np.array_equal(rows, prev[0]) and prev[1]
                     and all(np.array_equal(a, b) for a, b in zip(sel, prev[2]))):
                 break
-            args = (x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, x, s,
-                    *sel[:4], float(branch.sigma))
+            args = self._args(x, s, branch, rows, sel)
             out = self._fun(*args)
             st = self._fun.stats()
             iters += int(st.get("iter_count", 0))
@@ -739,9 +735,3 @@ class HeightsNLP:
             return NLPSolution(False, status, np.asarray(x_start, float), 0.0, iters, outer,
                                time.perf_counter() - t0)
         return NLPSolution(ok, status, best[0], best[1], iters, outer, time.perf_counter() - t0)
-
-
-def nlp_info(nlp: HeightsNLP) -> dict[str, Any]:
-    """Sizes of the NLP (for statistics)."""
-    return {"theta_grid": int(nlp.th_T.size), "copies": int(COPIES.size), "rows": nlp.rows,
-            "beta_per_mm": nlp.beta, "margin_mm": nlp.margin}

@@ -201,23 +201,30 @@ def _toppling_starts(problem: Problem, nlp: HeightsNLP, vis: list[int]
     return starts, why
 
 
-def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> tuple[float, int]:
-    """The closure LP's value with B and B' anywhere on their edges (clearance kept), and
-    the sign of the signed minors at its optimum."""
+def _position_lp(problem: Problem, x: np.ndarray, br: Branch, wr: np.ndarray):
+    """The closure LP over B and B' on their branch edges, with ``w`` (mm along the edge)
+    in the rows of ``wr`` and A, A' at the heights x[0], x[1]: the LP result and the heights
+    of its B and B' (None when it finds no closure)."""
     d = Design.from_heights(problem, x[0], x[1], x[0], x[1])  # A and A' points only
     edges = {"A": br.e_A, "A_prime": problem.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
     pts = {r: np.array([d.tips[r].x, d.tips[r].z]) for r in ("A", "A_prime")}
-    N, tau, tb = closure_data(problem, edges, pts)
+    res = _lp().solve(*closure_data(problem, edges, pts), wr)
+    if not res.success or not res.margin > 0:
+        return res, None
+    pB, pBp = (_edge_params(problem, problem.theta_d, e) for e in (br.e_B, br.e_B_prime))
+    return res, ((res.w_B - pB[4]) / pB[5], (res.w_B_prime - pBp[4]) / pBp[5])
+
+
+def _closure_possible(problem: Problem, x: np.ndarray, br: Branch) -> tuple[float, int]:
+    """The closure LP's value with B and B' anywhere on their edges (clearance kept), and
+    the sign of the signed minors at its optimum."""
     eps = problem.clearance
     L = problem.lengths
     wr = np.array([[eps, L[br.e_B] - eps], [eps, L[br.e_B_prime] - eps]])
-    res = _lp().solve(N, tau, tb, wr)
-    if not res.success or not res.margin > 0:
+    res, hh = _position_lp(problem, x, br, wr)
+    if hh is None:
         return -1.0, 1
-    pB = _edge_params(problem, problem.theta_d, br.e_B)
-    pBp = _edge_params(problem, problem.theta_d, br.e_B_prime)
-    hB, hBp = (res.w_B - pB[4]) / pB[5], (res.w_B_prime - pBp[4]) / pBp[5]
-    lam = signed_minors(Design.from_heights(problem, x[0], x[1], hB, hBp).wrench())
+    lam = signed_minors(Design.from_heights(problem, x[0], x[1], *hh).wrench())
     return res.margin, int(np.sign(lam.sum()))
 
 
@@ -298,19 +305,12 @@ def _with_best_closure(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: floa
     """Move B, B' within their ranges to the closure LP's optimum."""
     rng = _fixture_ranges(nlp, x, s, br)
     PB, PBp = (_edge_params(problem, problem.theta_d, e) for e in (br.e_B, br.e_B_prime))
-    w_of = lambda P, h: P[4] + P[5] * h  # noqa: E731
-    h_of = lambda P, w: (w - P[4]) / P[5]  # noqa: E731
-    wr = np.array([sorted((w_of(PB, rng[0, 0]), w_of(PB, rng[0, 1]))),
-                   sorted((w_of(PBp, rng[1, 0]), w_of(PBp, rng[1, 1])))])
-    d = Design.from_heights(problem, *x)
-    edges = {"A": br.e_A, "A_prime": problem.n - 1, "B": br.e_B, "B_prime": br.e_B_prime}
-    pts = {r: np.array([d.tips[r].x, d.tips[r].z]) for r in ("A", "A_prime")}
-    N, tau, tb = closure_data(problem, edges, pts)
-    res = _lp().solve(N, tau, tb, wr)
-    if not res.success or not res.margin > 0:
+    wr = np.array([sorted(P[4] + P[5] * rng[j]) for j, P in enumerate((PB, PBp))])
+    res, hh = _position_lp(problem, x, br, wr)
+    if hh is None:
         return x, res.status, res.solve_time
     xn = x.copy()
-    xn[2], xn[3] = h_of(PB, res.w_B), h_of(PBp, res.w_B_prime)
+    xn[2], xn[3] = hh
     # the two ranges were found one tip at a time: step back toward x until both hold
     for t in (1.0, 0.75, 0.5, 0.25, 0.0):
         xt = x + t * (xn - x)
