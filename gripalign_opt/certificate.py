@@ -397,25 +397,44 @@ class _Verdicts:
 
 
 def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
-           resolution_deg: float, friction: np.ndarray) -> _Verdicts:
+           resolution_deg: float, friction: np.ndarray,
+           known: dict[str, tuple[np.ndarray, Any]] | None = None) -> _Verdicts:
     """Every condition of the certificate for N designs given as arrays.
 
     ``P`` (N, 4, 2) contact points at theta_d (mm), ``E`` (N, 4) their 0-based edges,
     ``W`` (N, 4) their distances along the edges (mm), roles in ``ROLES`` order.
+    ``known`` optionally holds, under ``"pair"``, ``"B"`` and ``"B_prime"``, an
+    ``(inv, values)`` tuple: the output of :func:`_pair_conditions` (or
+    :func:`_access_conditions`) on this resolution's grid and these friction values for
+    some list of toppling pairs (fixturing tips), and each design's index into it.  Those
+    functions give a pair's (tip's) values independently of the batch it is evaluated in,
+    so a caller that has evaluated them already (the sampler's search) passes them here
+    instead of having them evaluated twice.
     """
     N = P.shape[0]
     td = problem.theta_d
     theta = theta_grid(td, resolution_deg)
     fr = friction
+    known = known or {}
     H = P[..., 1]
     O = np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
-    first, inv_p = _ids(H[:, 0], H[:, 1])
-    pc = _pair_conditions(problem, H[first, 0], H[first, 1], theta, fr)
-    first_b, inv_b = _ids(H[:, 0], H[:, 2], O[:, 0])
-    accB = _access_conditions(problem, H[first_b, 0], H[first_b, 2], O[first_b, 0], "right", theta)
-    first_bp, inv_bp = _ids(H[:, 1], H[:, 3], O[:, 1])
-    accBp = _access_conditions(problem, H[first_bp, 1], H[first_bp, 3], O[first_bp, 1], "left",
-                               theta)
+    if "pair" in known:
+        inv_p, pc = known["pair"]
+    else:
+        first, inv_p = _ids(H[:, 0], H[:, 1])
+        pc = _pair_conditions(problem, H[first, 0], H[first, 1], theta, fr)
+    if "B" in known:
+        inv_b, accB = known["B"]
+    else:
+        first_b, inv_b = _ids(H[:, 0], H[:, 2], O[:, 0])
+        accB = _access_conditions(problem, H[first_b, 0], H[first_b, 2], O[first_b, 0], "right",
+                                  theta)
+    if "B_prime" in known:
+        inv_bp, accBp = known["B_prime"]
+    else:
+        first_bp, inv_bp = _ids(H[:, 1], H[:, 3], O[:, 1])
+        accBp = _access_conditions(problem, H[first_bp, 1], H[first_bp, 3], O[first_bp, 1],
+                                   "left", theta)
     hs, hinv = np.unique(H, return_inverse=True)
     hinv = hinv.reshape(N, 4)
     ch = chord(problem, np.full(hs.size, td), hs)

@@ -169,13 +169,14 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     uAp = np.unique(iAp[pairs])
     # accessible B for each A that appears in a feasible pair (likewise B' for A')
     gA, gB = (g.ravel() for g in np.meshgrid(uA, np.arange(len(B)), indexing="ij"))
-    okB = (_access_conditions(problem, A.z[gA], B.z[gB], B.x[gB] - A.x[gA], "right", theta)[0] > 0) \
-        & (B.z[gB] > 0)
+    condB = _access_conditions(problem, A.z[gA], B.z[gB], B.x[gB] - A.x[gA], "right", theta)
+    okB = (condB[0] > 0) & (B.z[gB] > 0)
     okB = okB.reshape(uA.size, len(B))
     accB = {int(a): np.flatnonzero(okB[r]) for r, a in enumerate(uA)}
     gAp, gBp = (g.ravel() for g in np.meshgrid(uAp, np.arange(len(Bp)), indexing="ij"))
-    okBp = (_access_conditions(problem, Ap.z[gAp], Bp.z[gBp], Bp.x[gBp] - Ap.x[gAp], "left",
-                               theta)[0] > 0) & (Bp.z[gBp] > 0)
+    condBp = _access_conditions(problem, Ap.z[gAp], Bp.z[gBp], Bp.x[gBp] - Ap.x[gAp], "left",
+                                theta)
+    okBp = (condBp[0] > 0) & (Bp.z[gBp] > 0)
     okBp = okBp.reshape(uAp.size, len(Bp))
     accBp = {int(a): np.flatnonzero(okBp[r]) for r, a in enumerate(uAp)}
     if progress:
@@ -205,7 +206,46 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     if progress:
         progress(1)
     out = np.concatenate(sols) if sols else np.zeros((0, 4), dtype=np.int32)
-    return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks)
+    memo = _SearchMemo(theta, fr, len(A), pc, _positions(uA, len(A)), len(B), condB,
+                       _positions(uAp, len(Ap)), len(Bp), condBp)
+    return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks), memo
+
+
+def _positions(rows: np.ndarray, n: int) -> np.ndarray:
+    """Position of each of ``n`` sample points in ``rows`` (-1 where absent)."""
+    pos = np.full(n, -1, dtype=np.int64)
+    pos[rows] = np.arange(rows.size)
+    return pos
+
+
+@dataclass(frozen=True, eq=False)
+class _SearchMemo:
+    """The conditions the fast search evaluated, for the judge: the pair conditions of
+    every (A', A) pair (pair index ``ap * n_A + a``) and the accessibility of every B (B')
+    tried with an A (A') of a feasible pair.  They are the outputs of the judge's own
+    functions on the judge's grid, so the judge takes them instead of evaluating them
+    again (:func:`~gripalign_opt.certificate._judge`'s ``known``)."""
+
+    theta: np.ndarray
+    friction: np.ndarray
+    n_A: int
+    pc: dict
+    pos_A: np.ndarray
+    n_B: int
+    acc_B: tuple
+    pos_A_prime: np.ndarray
+    n_B_prime: int
+    acc_B_prime: tuple
+
+    def known(self, sols: np.ndarray, theta: np.ndarray, friction: np.ndarray) -> dict | None:
+        """``known`` for the judge on solutions ``sols`` (S, 4); None if the grid or the
+        friction values differ from the search's."""
+        if not (np.array_equal(theta, self.theta) and np.array_equal(friction, self.friction)):
+            return None
+        a, ap, b, bp = (sols[:, j].astype(np.int64) for j in range(4))
+        return {"pair": (ap * self.n_A + a, self.pc),
+                "B": (self.pos_A[a] * self.n_B + b, self.acc_B),
+                "B_prime": (self.pos_A_prime[ap] * self.n_B_prime + bp, self.acc_B_prime)}
 
 
 class _TopplingFunction:
@@ -292,7 +332,7 @@ def _naive(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.
                     sols.append((a, ap, b, bp))
         if progress:
             progress(0)
-    return sols, tested, feasible, nB, nBp, checks
+    return sols, tested, feasible, nB, nBp, checks, None
 
 
 _JUDGE_CHUNK = 200_000  # designs per block of the judge: bounds the memory of a run
@@ -300,14 +340,19 @@ _JUDGE_CHUNK = 200_000  # designs per block of the judge: bounds the memory of a
 
 def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray, *,
                      window: bool, resolution_deg: float, friction: np.ndarray,
-                     bar=None) -> list[_Verdicts]:
+                     bar=None, memo: _SearchMemo | None = None) -> list[_Verdicts]:
     """The one judge on every sampled solution, in blocks: the certificate's conditions
     (:func:`~gripalign_opt.certificate._judge`, what :func:`certify_many` runs) and, with
-    ``window``, the offset windows.  Returns one :class:`_Verdicts` per block."""
+    ``window``, the offset windows.  ``memo``: the conditions the search evaluated
+    already.  Returns one :class:`_Verdicts` per block."""
     out = []
+    theta = theta_grid(problem.theta_d, resolution_deg)
     for a in range(0, sols.shape[0], _JUDGE_CHUNK):
-        P, E, W = _solution_arrays(pts, sols[a:a + _JUDGE_CHUNK])
-        v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=friction)
+        block = sols[a:a + _JUDGE_CHUNK]
+        P, E, W = _solution_arrays(pts, block)
+        known = memo.known(block, theta, friction) if memo is not None else None
+        v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=friction,
+                   known=known)
         del P, E, W
         if window:
             v.add_windows(friction)
@@ -436,11 +481,11 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     interrupted = False
     try:
         fn = _fast if implementation == "fast" else _naive
-        sols, tested, feas, nB, nBp, checks = fn(problem, pts, theta, fr,
-                                                  (lambda _: bar.update(1)) if bar else None)
+        sols, tested, feas, nB, nBp, checks, memo = fn(
+            problem, pts, theta, fr, (lambda _: bar.update(1)) if bar else None)
     except KeyboardInterrupt:
         interrupted = True
-        sols, tested, feas, nB, nBp, checks = _EMPTY, 0, 0, 0, 0, 0
+        sols, tested, feas, nB, nBp, checks, memo = _EMPTY, 0, 0, 0, 0, 0, None
     finally:
         if bar:
             bar.close()
@@ -452,7 +497,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
                total=n_chunks, desc=f"certifying and ranking {sols.shape[0]} solutions",
                unit="block")
     if sols.shape[0] and not interrupted:
-        kw = {"resolution_deg": resolution_deg, "friction": fr}
+        kw = {"resolution_deg": resolution_deg, "friction": fr, "memo": memo}
         try:
             verdicts = _judge_solutions(problem, pts, sols, window=rank, bar=bar, **kw)
         except KeyboardInterrupt:
