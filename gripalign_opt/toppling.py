@@ -183,6 +183,100 @@ def _rolling_pieces(problem: Problem, th: np.ndarray, d_A_prime, fr: np.ndarray,
     return np.stack(roots, axis=-1), np.stack(kinds, axis=-1)
 
 
+def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.ndarray):
+    """The rolling-bound lines of :class:`RollingTable` in one pass over the pieces.
+
+    The numbers of ``_rolling_pieces`` at d_A' = 0 (``root0``, ``kind0``) and 1
+    (``root1``, ``kind1``) arranged as the table stores them, shape (T, E, M*P) with
+    E = ``edges``: ``lo0 = root0`` and ``lo1 = root1 - root0`` on _LOWER lines (``-inf``
+    and 0 elsewhere), ``hi0``, ``hi1`` likewise on _UPPER lines, ``bad`` (T, E) where some
+    piece is _BAD at d_A' = 0 and ``same`` (T,) where every kind is the same at both
+    heights.  Bit for bit those of two ``_rolling_pieces`` calls (tests/test_judge.py),
+    with the geometry shared between the two heights and the sign of ``det[b, W_A', W_P]``
+    divided out: with ``s = +-1``, ``-(s N) / ((s be) k) == N / -(be k)`` exactly in IEEE
+    arithmetic, and the slope ``(s be) k`` is ``-(s * -(be k))`` exactly.
+    """
+    mu_s, mu_t = fr[:, 0], fr[:, 1]
+    Wa0, Wp, b = _mode_wrenches(problem, th, 0.0, mu_s, mu_t)         # (T, M, 3)
+    Wa1 = _mode_wrenches(problem, th, 1.0, mu_s, mu_t)[0]
+    s0 = np.sign(_det_cols(b, Wa0, Wp))[:, None, :]                   # (T, 1, M)
+    s1 = np.sign(_det_cols(b, Wa1, Wp))[:, None, :]
+    s_same = bool(np.array_equal(s0, s1))
+    V = rotated_vertices(problem, th)[:, edges]                       # (T, E, 2)
+    X, Z = V[..., 0][..., None], V[..., 1][..., None]                  # (T, E, 1)
+    xi = (th[:, None] + problem.psi[None, edges])[..., None]
+    vis = np.sin(xi) > 1e-12
+    alpha_t = np.arctan(mu_t)[None, None, :]                           # (1, 1, M)
+    T, E, M = th.size, edges.size, fr.shape[0]
+    P = 6
+    lo0 = np.empty((T, E, M, P))
+    lo1 = np.empty((T, E, M, P))
+    hi0 = np.empty((T, E, M, P))
+    hi1 = np.empty((T, E, M, P))
+    bad = np.zeros((T, E), dtype=bool)
+    same = np.ones(T, dtype=bool)
+
+    def col(c):  # (T, M, 3) -> (T, 1, M, 3)
+        return c[:, None, :, :]
+
+    def kinds(s, N, root, Qn):
+        """(lower, upper, ok) masks of the kinds: _LOWER, _UPPER, _OK (else _BAD), and
+        (slope < 0 or > 0, any root NaN, some slope 0 or NaN)."""
+        SQ = s * Qn                       # = -slope, exactly
+        neg, pos = SQ < 0, SQ > 0
+        nan = np.isnan(root)
+        has_nan = bool(nan.any())
+        valid = vis & ~nan if has_nan else vis
+        dec = neg | pos
+        und = not dec.all()
+        ok = ~dec & (s * N > 0) if und else None   # slope 0: the sign of const
+        return neg & valid, pos & valid, ok, has_nan, und
+
+    p = 0
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        cot = np.cos(xi) / np.sin(xi)
+        for sg in (1.0, -1.0):
+            g = xi + np.pi / 2 + sg * alpha_t                          # (T, E, M)
+            fx, fz = np.cos(g), np.sin(g)
+            tau0 = (X - Z * cot) * fz
+            k = fz * cot - fx
+            for (c2a, c3a), (c2b, c3b), dep in (((Wa0, Wp), (Wa1, Wp), True),
+                                                ((b, Wp), (b, Wp), False),
+                                                ((Wa0, b), (Wa1, b), True)):
+                al0, be = _affine_in_tau(fx, fz, col(c2a), col(c3a))
+                al1 = _affine_in_tau(fx, fz, col(c2b), col(c3b))[0] if dep else al0
+                bt = be * tau0
+                Qn = -(be * k)
+                N0 = al0 + bt
+                N1 = al1 + bt if dep else N0
+                root0 = N0 / Qn
+                root1 = N1 / Qn if dep else root0
+                L0, U0, ok0, nan0, und0 = kinds(s0, N0, root0, Qn)
+                # the kinds at d_A' = 1 differ from those at 0 only through the sign s,
+                # a NaN root or (where the slope is 0) the sign of const
+                if s_same and not (dep and (nan0 or und0 or np.isnan(root1).any())):
+                    pass
+                else:
+                    L1, U1, ok1 = kinds(s1, N1, root1, Qn)[:3]
+                    diff = (L0 != L1) | (U0 != U1)
+                    if (ok0 is None) != (ok1 is None):
+                        diff |= ok0 if ok1 is None else ok1
+                    elif ok0 is not None:
+                        diff |= ok0 != ok1
+                    same &= ~diff.any(axis=(1, 2))
+                isbad = ~(L0 | U0) if ok0 is None else ~(L0 | U0 | ok0)
+                bad |= isbad.any(axis=-1)
+                c1 = root1 - root0
+                lo0[..., p] = np.where(L0, root0, -_INF)
+                lo1[..., p] = np.where(L0, c1, 0.0)
+                hi0[..., p] = np.where(U0, root0, _INF)
+                hi1[..., p] = np.where(U0, c1, 0.0)
+                p += 1
+    K = M * P
+    return (lo0.reshape(T, E, K), lo1.reshape(T, E, K), hi0.reshape(T, E, K),
+            hi1.reshape(T, E, K), bad, same)
+
+
 class RollingTable:
     """Worst-case rolling bounds on a fixed theta grid, as functions of d_A'.
 
@@ -200,26 +294,21 @@ class RollingTable:
         # edges never visible on the grid have no toppling contact (every piece _BAD):
         # the pieces are evaluated on the others only
         sub = np.flatnonzero(np.any(np.sin(tt[:, None] + problem.psi[None, :]) > 1e-12, axis=0))
-        r0, k0 = _rolling_pieces(problem, tt, 0.0, friction, edges=sub)
-        r1, k1 = _rolling_pieces(problem, tt, 1.0, friction, edges=sub)
-        same = np.all(k0 == k1, axis=(1, 2, 3))
-        T, M, Es, P = r0.shape
+        lo0, lo1, hi0, hi1, bad, same = _rolling_lines(problem, tt, friction, sub)
+        T, Es, K = lo0.shape
         E = problem.n
-        self.lo0 = np.full((T, E, M * P), -_INF)
-        self.lo1 = np.zeros((T, E, M * P))
-        self.hi0 = np.full((T, E, M * P), _INF)
-        self.hi1 = np.zeros((T, E, M * P))
-        self.bad = np.ones((T, E), dtype=bool)
         # (T, E, M*P): friction and pieces flattened
-        with np.errstate(invalid="ignore"):
-            c0 = np.moveaxis(r0, 1, 2).reshape(T, Es, M * P)
-            c1 = np.moveaxis(r1 - r0, 1, 2).reshape(T, Es, M * P)
-            kind = np.moveaxis(k0, 1, 2).reshape(T, Es, M * P)
-            self.lo0[:, sub] = np.where(kind == _LOWER, c0, -_INF)
-            self.lo1[:, sub] = np.where(kind == _LOWER, c1, 0.0)
-            self.hi0[:, sub] = np.where(kind == _UPPER, c0, _INF)
-            self.hi1[:, sub] = np.where(kind == _UPPER, c1, 0.0)
-        self.bad[:, sub] = np.any(kind == _BAD, axis=-1)
+        if Es == E:
+            self.lo0, self.lo1, self.hi0, self.hi1, self.bad = lo0, lo1, hi0, hi1, bad
+        else:
+            self.lo0 = np.full((T, E, K), -_INF)
+            self.lo1 = np.zeros((T, E, K))
+            self.hi0 = np.full((T, E, K), _INF)
+            self.hi1 = np.zeros((T, E, K))
+            self.bad = np.ones((T, E), dtype=bool)
+            self.lo0[:, sub], self.lo1[:, sub] = lo0, lo1
+            self.hi0[:, sub], self.hi1[:, sub] = hi0, hi1
+            self.bad[:, sub] = bad
         self.bad |= _poles_in_box(problem, tt, friction[:, 0], friction[:, 1])[:, None]
         # Keep only lines that can be on the envelope for d_A' in [0, h_max]; queries
         # outside that range use all lines.  The pruned envelopes pay off for queries at
@@ -250,8 +339,9 @@ class RollingTable:
     def _compact(self):
         """The lines of :attr:`full` without the padding: lower-bound lines only for the
         (angle, edge) entries that are not ``bad`` (their bound is ``inf`` anyway), each
-        side cut to its largest number of real lines.  The max (min) of a set of lines is
-        unchanged by dropping ``-inf`` (``+inf``) padding, so the numbers are the same."""
+        side cut to its largest number of real lines when that drops at least half of the
+        columns.  The max (min) of a set of lines is unchanged by dropping ``-inf``
+        (``+inf``) padding, so the numbers are the same."""
         if getattr(self, "_cmp", None) is None:
             l0, l1, h0, h1 = self.full
             T, E, K = l0.shape
@@ -259,14 +349,16 @@ class RollingTable:
 
             def cut(c0, c1, sel, pad):
                 c0, c1 = c0.reshape(T * E, K)[sel], c1.reshape(T * E, K)[sel]
-                real = c0 != pad
-                n = max(1, int(real.sum(-1).max())) if c0.size else 1
-                r, c = np.nonzero(real)
-                pos = (np.cumsum(real, axis=1) - 1)[r, c]
-                o0 = np.full((c0.shape[0], n), pad)
-                o1 = np.zeros((c0.shape[0], n))
-                o0[r, pos], o1[r, pos] = c0[r, c], c1[r, c]
-                return o0, o1
+                padded = c0 == pad
+                n = max(1, K - int(padded.sum(-1).min())) if c0.size else 1
+                if 2 * n > K:  # little padding: moving the lines would cost more than it saves
+                    return c0, np.where(padded, 0.0, c1)
+                if padded.all():  # no line at all (the upper bounds, usually)
+                    return np.full((c0.shape[0], 1), pad), np.zeros((c0.shape[0], 1))
+                # real lines first, in their order (a stable sort of a bool key is a
+                # counting sort); the padding beyond them has c0 = pad, c1 = 0
+                order = np.argsort(padded, axis=1, kind="stable")[:, :n]
+                return np.take_along_axis(c0, order, 1), np.take_along_axis(c1, order, 1)
 
             L0, L1 = cut(l0, l1, rows, -_INF)
             H0, H1 = cut(h0, h1, np.arange(T * E), _INF)

@@ -160,3 +160,52 @@ def test_bounded_chord_cache_gives_the_same_windows(monkeypatch):
     small = O.window_batch(p, designs)
     assert np.array_equal(full[0], small[0]) and np.array_equal(full[1], small[1])
     assert np.array_equal(full[1], [d.certificate.offset_window_mm[1] for d in designs])
+
+
+def _two_call_table(p, theta, fr):
+    """The rolling table as it was built before the one-pass builder: ``_rolling_pieces``
+    at d_A' = 0 and 1, lines ``r0 + d (r1 - r0)`` masked by the kinds at 0."""
+    from gripalign_opt.toppling import _BAD, _LOWER, _UPPER, _poles_in_box, _rolling_pieces
+
+    direct = theta >= p.theta_C
+    tt = theta[~direct]
+    sub = np.flatnonzero(np.any(np.sin(tt[:, None] + p.psi[None, :]) > 1e-12, axis=0))
+    r0, k0 = _rolling_pieces(p, tt, 0.0, fr, edges=sub)
+    r1, k1 = _rolling_pieces(p, tt, 1.0, fr, edges=sub)
+    T, M, Es, P = r0.shape
+    shape = (T, p.n, M * P)
+    lo0, lo1 = np.full(shape, -np.inf), np.zeros(shape)
+    hi0, hi1 = np.full(shape, np.inf), np.zeros(shape)
+    bad = np.ones((T, p.n), dtype=bool)
+    with np.errstate(invalid="ignore"):
+        c0 = np.moveaxis(r0, 1, 2).reshape(T, Es, M * P)
+        c1 = np.moveaxis(r1 - r0, 1, 2).reshape(T, Es, M * P)
+        kind = np.moveaxis(k0, 1, 2).reshape(T, Es, M * P)
+        lo0[:, sub] = np.where(kind == _LOWER, c0, -np.inf)
+        lo1[:, sub] = np.where(kind == _LOWER, c1, 0.0)
+        hi0[:, sub] = np.where(kind == _UPPER, c0, np.inf)
+        hi1[:, sub] = np.where(kind == _UPPER, c1, 0.0)
+    bad[:, sub] = np.any(kind == _BAD, axis=-1)
+    bad |= _poles_in_box(p, tt, fr[:, 0], fr[:, 1])[:, None]
+    d = direct.copy()
+    d[~direct] = ~np.all(k0 == k1, axis=(1, 2, 3))
+    return lo0, lo1, hi0, hi1, bad, d
+
+
+def test_one_pass_table_equals_two_calls_of_the_pieces():
+    """The one-pass builder gives the table of two direct evaluations bit for bit, on
+    grids before and past theta_C (where some angles are evaluated directly)."""
+    rng = np.random.default_rng(13)
+    probs = [load_problem(n) for n in embedded_parts()] + [random_problem(rng) for _ in range(6)]
+    n_direct = 0
+    for p in probs:
+        for th in (np.linspace(0.0, p.theta_d, 90),
+                   np.linspace(0.0, min(0.99 * p.theta_l, p.theta_C + 0.3), 90)):
+            for fr in (p.friction.grid(), np.array([[0.3, 0.2]])):
+                tab = RollingTable(p, th, fr)
+                ref = _two_call_table(p, th, fr)
+                got = (tab.lo0, tab.lo1, tab.hi0, tab.hi1, tab.bad, tab.direct)
+                for a, b in zip(got, ref):
+                    assert np.array_equal(a, b, equal_nan=True)
+                n_direct += int(tab.direct.sum())
+    assert n_direct > 0
