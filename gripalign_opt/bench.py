@@ -374,8 +374,10 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         f"{_ram_mb() / 1024:.0f} GB RAM; times: wall s (perf_counter); memory: MB (1 MB = 1024 kB)")
     say("phases of a run: search = the sampler's candidate stages (toppling pairs, "
         "accessibility, form closure); certify = the judge (certify_many's array form, in "
-        "blocks) on every solution (no windows when rank=False, windows when rank=True); "
-        "other = sampling, the ranking sort (designs are built only when touched)")
+        "blocks) on every solution (no windows when rank=False, windows when rank=True; "
+        "the fast search hands it the pair and accessibility conditions it evaluated, the "
+        "naive one does not); other = sampling, the ranking sort (designs are built only "
+        "when touched)")
 
     # ------------------------------------------------------------------ 1. fast vs naive
     say("")

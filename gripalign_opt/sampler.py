@@ -155,8 +155,9 @@ def _pair_ok(pc: dict, n: int) -> np.ndarray:
 def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.ndarray,
           progress: Callable[[int], None] | None):
     """The stages vectorised: all (A', A) pairs at once, the accessibility of every B and
-    B' for the A and A' that appear in a feasible pair, then form closure of each pair's
-    (B, B') grid in one broadcast call.  Returns the solutions as an (S, 4) index array."""
+    B' for the A and A' that appear in a feasible pair, then form closure of every
+    (pair, B, B') combination in one call.  Returns the solutions as an (S, 4) index
+    array, the stage counts and what the judge can reuse (:class:`_SearchMemo`)."""
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     iAp, iA = (g.ravel() for g in np.meshgrid(np.arange(len(Ap)), np.arange(len(A)), indexing="ij"))
     pos = (A.z[iA] > 0) & (Ap.z[iAp] > 0)
@@ -181,31 +182,33 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     accBp = {int(a): np.flatnonzero(okBp[r]) for r, a in enumerate(uAp)}
     if progress:
         progress(1)
-    # form closure: the wrench column of every sample point once, then per feasible pair
-    # the (B, B') grid by broadcasting (the judge's arithmetic, element by element)
+    # form closure: the wrench column of every sample point once, then every combination
+    # of a feasible pair with its accessible B and B' in one call (the judge's arithmetic,
+    # element by element)
     cols = {r: _wrench_columns(problem, np.column_stack([P.x, P.z]), P.edge)
             for r, P in pts.items()}
-    sols = []
-    checks = nB = nBp = 0
+    # every (pair, B, B') combination as flat index arrays, B outer and B' inner per pair
+    combos = []
+    nB = nBp = 0
     for p in pairs:
         a, ap = int(iA[p]), int(iAp[p])
         bs, bps = accB[a], accBp[ap]
         nB += bs.size
         nBp += bps.size
-        if not bs.size or not bps.size:
-            continue
-        checks += bs.size * bps.size
-        ok, _ = _closure_columns(tuple(c[a] for c in cols["A"]),
-                                 tuple(c[ap] for c in cols["A_prime"]),
-                                 tuple(c[bs][:, None] for c in cols["B"]),
-                                 tuple(c[bps][None, :] for c in cols["B_prime"]))
-        jb, jbp = np.nonzero(ok)
-        if jb.size:
-            sols.append(np.column_stack([np.full(jb.size, a), np.full(jb.size, ap), bs[jb],
-                                         bps[jbp]]).astype(np.int32))
+        if bs.size and bps.size:
+            m = bs.size * bps.size
+            combos.append((np.full(m, a), np.full(m, ap), np.repeat(bs, bps.size),
+                           np.tile(bps, bs.size)))
+    if combos:
+        ca, cap, cb, cbp = (np.concatenate(c) for c in zip(*combos))
+        ok, _ = _closure_columns(*(tuple(c[i] for c in cols[r]) for r, i in
+                                   (("A", ca), ("A_prime", cap), ("B", cb), ("B_prime", cbp))))
+        out = np.column_stack([ca, cap, cb, cbp])[ok].astype(np.int32)
+        checks = ca.size
+    else:
+        out, checks = np.zeros((0, 4), dtype=np.int32), 0
     if progress:
         progress(1)
-    out = np.concatenate(sols) if sols else np.zeros((0, 4), dtype=np.int32)
     memo = _SearchMemo(theta, fr, len(A), pc, _positions(uA, len(A)), len(B), condB,
                        _positions(uAp, len(Ap)), len(Bp), condBp)
     return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks), memo

@@ -190,8 +190,8 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     (``root1``, ``kind1``) arranged as the table stores them, shape (T, E, M*P) with
     E = ``edges``: ``lo0 = root0`` and ``lo1 = root1 - root0`` on _LOWER lines (``-inf``
     and 0 elsewhere), ``hi0``, ``hi1`` likewise on _UPPER lines, ``bad`` (T, E) where some
-    piece is _BAD at d_A' = 0 and ``same`` (T,) where every kind is the same at both
-    heights.  Bit for bit those of two ``_rolling_pieces`` calls (tests/test_judge.py),
+    piece is _BAD at d_A' = 0, ``same`` (T,) where every kind is the same at both
+    heights and ``upper``: whether there is any _UPPER line.  Bit for bit those of two ``_rolling_pieces`` calls (tests/test_judge.py),
     with the geometry shared between the two heights and the sign of ``det[b, W_A', W_P]``
     divided out: with ``s = +-1``, ``-(s N) / ((s be) k) == N / -(be k)`` exactly in IEEE
     arithmetic, and the slope ``(s be) k`` is ``-(s * -(be k))`` exactly.
@@ -215,6 +215,7 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     hi1 = np.empty((T, E, M, P))
     bad = np.zeros((T, E), dtype=bool)
     same = np.ones(T, dtype=bool)
+    upper = False
 
     def col(c):  # (T, M, 3) -> (T, 1, M, 3)
         return c[:, None, :, :]
@@ -270,11 +271,12 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
                 lo0[..., p] = np.where(L0, root0, -_INF)
                 lo1[..., p] = np.where(L0, c1, 0.0)
                 hi0[..., p] = np.where(U0, root0, _INF)
+                upper = upper or bool(U0.any())
                 hi1[..., p] = np.where(U0, c1, 0.0)
                 p += 1
     K = M * P
     return (lo0.reshape(T, E, K), lo1.reshape(T, E, K), hi0.reshape(T, E, K),
-            hi1.reshape(T, E, K), bad, same)
+            hi1.reshape(T, E, K), bad, same, upper)
 
 
 class RollingTable:
@@ -294,7 +296,7 @@ class RollingTable:
         # edges never visible on the grid have no toppling contact (every piece _BAD):
         # the pieces are evaluated on the others only
         sub = np.flatnonzero(np.any(np.sin(tt[:, None] + problem.psi[None, :]) > 1e-12, axis=0))
-        lo0, lo1, hi0, hi1, bad, same = _rolling_lines(problem, tt, friction, sub)
+        lo0, lo1, hi0, hi1, bad, same, self._upper = _rolling_lines(problem, tt, friction, sub)
         T, Es, K = lo0.shape
         E = problem.n
         # (T, E, M*P): friction and pieces flattened
@@ -361,7 +363,10 @@ class RollingTable:
                 return np.take_along_axis(c0, order, 1), np.take_along_axis(c1, order, 1)
 
             L0, L1 = cut(l0, l1, rows, -_INF)
-            H0, H1 = cut(h0, h1, np.arange(T * E), _INF)
+            if self._upper:
+                H0, H1 = cut(h0, h1, np.arange(T * E), _INF)
+            else:  # no upper-bound line anywhere (the ordinary configuration)
+                H0, H1 = np.full((T * E, 1), _INF), np.zeros((T * E, 1))
             self._cmp = (rows, L0, L1, H0, H1)
         return self._cmp
 
@@ -673,6 +678,25 @@ def _det_coefficients(problem: Problem, th: np.ndarray, mu_s: np.ndarray, mu_t: 
     return c0, c1
 
 
+_E_GRIDS: dict = {}
+
+
+def _theta_E_grid(problem: Problem, fr: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scan grid of :func:`theta_E_many` and the coefficients on it, kept per problem
+    object and friction values (they depend on nothing else)."""
+    key = (id(problem), fr.shape, fr.tobytes())
+    hit = _E_GRIDS.get(key)
+    if hit is not None and hit[0] is problem:
+        return hit[1]
+    grid = np.linspace(0.0, problem.theta_l * (1 - 1e-9), _E_GRID)
+    val = (grid, *_theta_E_coefficients(problem, grid, fr))
+    if len(_E_GRIDS) > 32:
+        _E_GRIDS.clear()
+    _E_GRIDS[key] = (problem, val)
+    return val
+
+
 def theta_E_many(problem: Problem, d_A_prime: np.ndarray, friction: np.ndarray | None = None
                  ) -> np.ndarray:
     """:func:`theta_E` for many A' heights at once (rad), shape like ``d_A_prime``.
@@ -688,10 +712,8 @@ def theta_E_many(problem: Problem, d_A_prime: np.ndarray, friction: np.ndarray |
     out = np.full(U, problem.theta_l, dtype=float)
     if U == 0:
         return out
-    hi = problem.theta_l * (1 - 1e-9)
-    grid = np.linspace(0.0, hi, _E_GRID)
+    grid, g0, g1 = _theta_E_grid(problem, fr)                        # (G,), (G, M)
     G = grid.size
-    g0, g1 = _theta_E_coefficients(problem, grid, fr)               # (G, M)
     first = np.empty((U, M), dtype=np.int64)
     zero0 = np.empty(U, dtype=bool)
     step = max(1, 2_000_000 // (G * M))
