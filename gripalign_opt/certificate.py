@@ -21,6 +21,10 @@ from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, off
                      theta_grid, window_batch)  # noqa: F401  (window_batch: kept importable here)
 from .problem import Problem
 from .toppling import pushing_slack, theta_E_many, toppling_slacks_grid
+from .wedge import wedge_slacks_grid
+
+#: Name of condition (15w): no sticking equilibrium of A, A', P (formulations/toppling_conditions.md)
+WEDGE = "wedged jam (15w)"
 
 __all__ = ["Condition", "OffsetOutcome", "Certificate", "certify", "certify_many", "offset_response",
            "offset_window", "DEFAULT_RESOLUTION_DEG"]
@@ -113,14 +117,15 @@ def _num(v: float | None) -> float | None | str:
 
 # ---------------------------------------------------------------- batch conditions
 _PAIR_CONDITIONS = ("pushing phase", "theta_d < theta_T", "theta_d < theta_E", "toppling (15)",
-                    "toppling (16)", "A' on e_n")
+                    "toppling (16)", "A' on e_n", WEDGE)
 
 
 def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
                      friction: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
     """Conditions of the toppling pair (A, A') for N pairs: name -> (slack, theta_deg).
 
-    Slacks in the units of the certificate (mm, or deg for the critical angles).
+    Slacks in the units of the certificate (mm, deg for the critical angles, part weights
+    for the wedge (15w)).
     """
     N = dA.size
     td = problem.theta_d
@@ -134,12 +139,13 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     out["theta_d < theta_E"] = (np.degrees(tE - td), None)
     T = theta.size
     chunk = max(1, int(400_000 // T))
-    acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp")}
+    acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp", "s15w")}
     Vn = vertex_functions(problem, theta)[:, -1]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
         tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
         tr["sAp"] = Vn[None, :] - dAp[a:b, None]
+        tr["s15w"] = wedge_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
         for key in acc:
             v = tr[key]
             j = np.argmin(v, axis=1)
@@ -148,6 +154,7 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     out["toppling (15)"] = acc["s15"]
     out["toppling (16)"] = acc["s16"]
     out["A' on e_n"] = acc["sAp"]
+    out[WEDGE] = acc["s15w"]
     out["_theta_T"] = (tT, None)
     out["_theta_E"] = (tE, None)
     return out
@@ -314,7 +321,8 @@ def _ids(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 _DETAILS = {"pushing phase": "A' slides the part without tipping it over v2",
             "toppling (15)": "A above the rolling function",
-            "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n"}
+            "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n",
+            WEDGE: "no sticking equilibrium of A, A', P at the jaw force (slack in part weights)"}
 _MM_CONDITIONS = ("clearance epsilon", "tips above table", "pushing phase", "toppling (15)",
                   "toppling (16)", "A' on e_n")
 
@@ -356,7 +364,7 @@ class _Verdicts:
         j = self.inv_p[i]
         for name in _PAIR_CONDITIONS:
             v, at = self.pc[name]
-            unit = "deg" if name.startswith("theta") else "mm"
+            unit = "deg" if name.startswith("theta") else "weights" if name == WEDGE else "mm"
             conds.append(Condition(name, v[j] > 0, v[j], unit, None if at is None else at[j],
                                    _DETAILS.get(name, "")))
         for name, (v, at, _), jj in (("accessibility B", self.accB, self.inv_b[i]),

@@ -24,6 +24,7 @@ from .design import Design
 from .geometry import com_position, rotated_vertices, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
+from .wedge import wedge_slacks_grid
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
            "DEFAULT_RESOLUTION_DEG"]
@@ -40,11 +41,13 @@ ALIGNED = "aligned"
 OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early",
             "over-rotated", "stalls: rolling condition (15) fails",
             "ejected: A passes over the part (16)", "A' leaves e_n",
-            "falls away from A (theta_T/theta_E)", "no form closure")
+            "falls away from A (theta_T/theta_E)", "no form closure",
+            "stalls: wedged jam (15w)")
 _CODE = {name: i for i, name in enumerate(OUTCOMES)}
 _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
                           _CODE["stalls: rolling condition (15) fails"],
-                          _CODE["A' leaves e_n"], _CODE["falls away from A (theta_T/theta_E)"]])
+                          _CODE["A' leaves e_n"], _CODE["falls away from A (theta_T/theta_E)"],
+                          _CODE["stalls: wedged jam (15w)"]])
 
 
 @dataclass(frozen=True)
@@ -122,8 +125,10 @@ def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray
         # theta_T (COM above A') and the worst-case theta_E = theta_C (COM above P;
         # mu_s = 0 is in every friction box): past either the part falls away from A
         sF = t[None, :] - np.maximum(0.0, dAp[a:b, None] / np.tan(problem.omega + theta)[None, :])
+        # (15w): a sticking equilibrium of A, A', P at the jaw force stalls the jaws
+        sW = wedge_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
         # (16) first: a tip above the part also fails (15), for want of a contact edge
-        fails = np.stack([_first(v <= 0) for v in (tr["s16"], tr["s15"], sAp, sF)])
+        fails = np.stack([_first(v <= 0) for v in (tr["s16"], tr["s15"], sAp, sF, sW)])
         kf[a:b] = fails.min(axis=0)
         why[a:b] = _TOPPLE_CODES[fails.argmin(axis=0)]
     return push_bad, kf, why

@@ -55,6 +55,7 @@ _FIELDS = {
     "mu_t",
     "clearance",
     "orientation_tolerance_deg",
+    "jaw_force_weights",
     "notes",
 }
 
@@ -200,6 +201,9 @@ class Problem:
         Canonical -> user frame.
     spec : dict
         The part-file fields (normalised), so that a design file is self-contained.
+    jaw_force_weights : float
+        Squeeze of each jaw in part weights (default 10, as in the simulation): the push
+        at which condition (15w), no wedged jam, is checked.
     """
 
     name: str
@@ -213,6 +217,7 @@ class Problem:
     frame: FrameTransform = field(default_factory=lambda: FrameTransform(np.eye(2), np.zeros(2)))
     spec: Mapping[str, Any] = field(default_factory=dict)
     dropped_vertices: tuple[tuple[float, float], ...] = ()
+    jaw_force_weights: float = 10.0
 
     def __post_init__(self) -> None:
         v = np.array(self.vertices, dtype=float)
@@ -241,6 +246,11 @@ class Problem:
                        f"{math.degrees(tol):.4g}")
         if self.direction not in ("ccw", "cw"):
             raise _err("direction", f"must be 'ccw' or 'cw', got {self.direction!r}")
+        F = self.jaw_force_weights
+        if isinstance(F, bool) or not isinstance(F, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(F) or F <= 0:
+            raise _err("jaw_force_weights", f"must be a finite number > 0 part weights, got {F!r}")
+        object.__setattr__(self, "jaw_force_weights", float(F))
 
     # ------------------------------------------------------------------ derived
     @property
@@ -318,7 +328,7 @@ class Problem:
             if self.dropped_vertices else ()
         return Problem(self.name, self.vertices * s, self.com * s, self.theta_d, self.friction,
                        self.clearance * s, self.orientation_tolerance, self.direction,
-                       self.frame, spec, dropped)
+                       self.frame, spec, dropped, self.jaw_force_weights)
 
     def with_theta_d(self, theta_d_deg: float) -> "Problem":
         """The same part with another desired rotation ``theta_d_deg`` (degrees).
@@ -347,8 +357,8 @@ class Problem:
         spec : mapping
             Fields as in a part file (DESIGN.md): ``vertices``, ``com``, ``theta_d_deg``
             are required; ``name``, ``resting_edge`` (1-based, in the order given),
-            ``direction``, friction, ``clearance``, ``orientation_tolerance_deg`` and
-            ``notes`` are optional.
+            ``direction``, friction, ``clearance``, ``orientation_tolerance_deg``,
+            ``jaw_force_weights`` and ``notes`` are optional.
         warn : bool
             Warn (``UserWarning``) when vertices are dropped by the convex hull.
 
@@ -390,6 +400,7 @@ class Problem:
                                  "orientation_tolerance_deg")
         if not 0 < tol_deg < 45:
             raise _err("orientation_tolerance_deg", f"must be in (0, 45) degrees, got {tol_deg}")
+        jaw_force = _finite_number(spec.get("jaw_force_weights", 10.0), "jaw_force_weights")
 
         distinct = np.unique(np.round(pts, 9), axis=0)
         if len(distinct) < 3:
@@ -453,7 +464,7 @@ class Problem:
         norm_spec.setdefault("name", name)
         try:
             return cls(name, verts, com_c, math.radians(theta_d_deg), friction, clearance,
-                       math.radians(tol_deg), direction, frame, norm_spec, dropped)
+                       math.radians(tol_deg), direction, frame, norm_spec, dropped, jaw_force)
         except GripAlignError:
             raise
 

@@ -34,6 +34,7 @@ from .errors import GripAlignError
 from .geometry import chord, rotated_vertices, theta_T, vertex_functions, visible_edges
 from .problem import Problem
 from .toppling import pushing_slack, rolling_bounds, theta_E
+from .wedge import wedge_slacks_grid
 
 __all__ = ["SamplerStats", "SampleResult", "RankedDesigns", "sample_points", "sample_designs"]
 
@@ -220,7 +221,7 @@ class _TopplingFunction:
 
     def __init__(self, problem: Problem, d_A_prime: float, theta: np.ndarray, fr: np.ndarray):
         td = problem.theta_d
-        self.problem, self.theta, self.d = problem, theta, float(d_A_prime)
+        self.problem, self.theta, self.d, self.fr = problem, theta, float(d_A_prime), fr
         Vn = vertex_functions(problem, theta)
         self.ok = bool(self.d > 0 and pushing_slack(problem, self.d, fr) > 0
                        and theta_T(problem, self.d) - td > 0
@@ -232,7 +233,7 @@ class _TopplingFunction:
             self.lo, self.hi = rb.lo, rb.hi
 
     def admits(self, d_A: float) -> bool:
-        """Conditions (15) and (16) for a toppling tip at ``d_A`` (mm), with this A'."""
+        """Conditions (15), (16) and (15w) for a toppling tip at ``d_A`` (mm), with this A'."""
         if not (self.ok and d_A > 0):
             return False
         rows = np.arange(self.theta.size)
@@ -240,7 +241,12 @@ class _TopplingFunction:
         ee = np.maximum(e, 0)
         s15 = np.where(e >= 0, np.minimum(d_A - self.lo[rows, ee], self.hi[rows, ee] - d_A),
                        -np.inf)
-        return bool(np.min(s15) > 0 and np.min(self.top - d_A) > 0)
+        if not (np.min(s15) > 0 and np.min(self.top - d_A) > 0):
+            return False
+        # (15w): no wedged jam of A, A', P (depends on the pair only, like (15))
+        sw = wedge_slacks_grid(self.problem, self.theta, np.array([float(d_A)]),
+                               np.array([self.d]), self.fr)
+        return bool(np.min(sw) > 0)
 
 
 def _fixture_ok(problem, drive, fix, i, j, side, theta) -> bool:

@@ -1,0 +1,197 @@
+"""Wedged jams of the toppling phase: condition (15w) (formulations/toppling_conditions.md).
+
+The rolling condition (15) checks one sliding mode.  It does not rule out a *sticking*
+equilibrium: forces anywhere inside the friction cones at A, A' and P, A' pushing with the
+jaw force ``F``, that balance the weight.  When such an equilibrium exists the jaws can
+stall there (the simulation shows it, formulations/simulation.md, "Why they disagree" 2).
+
+With the six cone-edge generators ``g_k`` (two per contact) as the columns of ``G``
+(3 x 6: force x, force z, torque about P) and ``b`` the wrench that balances the weight,
+the static equilibria are ``{lam >= 0 : G lam = b}``; the A' push is ``c . lam`` (the
+horizontal components of the A' generators).  Over that polyhedron the push ranges over
+an interval ``[F_lo, F_hi]`` (a linear image of a convex set):
+
+* its ends are attained at basic solutions (Caratheodory: three columns, 20 choices),
+  solved by Cramer's rule;
+* ``F_hi = inf`` when the recession cone ``{lam >= 0 : G lam = 0}`` holds a ray with
+  ``c . lam > 0`` -- a wedge that holds against any squeeze; its extreme rays are the
+  circuits of ``G`` (four columns, 15 choices, null vector by signed minors).
+
+A wedge at push ``F`` exists iff ``F_lo <= F <= F_hi``; the slack of (15w) is
+``max(F_lo - F, F - F_hi)`` part weights.  Friction widens every cone, so the interval
+only grows with ``mu_s`` and ``mu_t``: the worst case over a friction box is its upper
+corner (``(mu_s_max, mu_t_max)``).  Everything is elementwise numpy, so a batch gives the
+numbers that the pairs give one by one.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+from .geometry import _theta, chord_grid, com_position
+from .problem import Problem
+
+__all__ = ["wedge_push_range", "wedge_slacks_grid", "wedge_friction"]
+
+_TRIPLES = tuple(combinations(range(6), 3))
+_QUADS = tuple(combinations(range(6), 4))
+_TIDX = {t: i for i, t in enumerate(_TRIPLES)}
+_BLOCK = 200_000  # states per block: bounds the memory of the 20 + 15 determinants
+
+
+def _det3(x, y, z) -> np.ndarray:
+    return (x[0] * (y[1] * z[2] - z[1] * y[2]) - y[0] * (x[1] * z[2] - z[1] * x[2])
+            + z[0] * (x[1] * y[2] - y[1] * x[2]))
+
+
+def _columns(qA, nA, qAp, nAp, mu_s, mu_t, L):
+    """The six generators (A +, A -, A' +, A' -, P +, P -) as (x, z, torque / L) triples."""
+    cols = []
+    for q, n in ((qA, nA), (qAp, nAp)):
+        tx, tz = -n[1], n[0]
+        for s in (1.0, -1.0):
+            gx, gz = n[0] + s * mu_t * tx, n[1] + s * mu_t * tz
+            cols.append((gx, gz, (q[0] * gz - q[1] * gx) / L))
+    one = np.ones_like(np.asarray(mu_s, dtype=float))
+    for s in (1.0, -1.0):
+        cols.append((-s * mu_s * one, one, 0.0 * one))   # P at the origin: no torque
+    return cols
+
+
+def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
+    """(F_lo, F_hi) of the push ``cols[2].x lam_2 + cols[3].x lam_3`` over G lam = b."""
+    c = [0.0, 0.0, cols[2][0], cols[3][0], 0.0, 0.0]
+    D = [_det3(cols[i], cols[j], cols[k]) for i, j, k in _TRIPLES]
+    shape = np.broadcast(*[np.asarray(v) for col in cols for v in col], *b).shape
+    lo = np.full(shape, np.inf)
+    hi = np.full(shape, -np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for (i, j, k), d in zip(_TRIPLES, D):
+            # a basis is singular when its determinant vanishes against its columns' size
+            scale = 1.0
+            for m in (i, j, k):
+                scale = scale * np.sqrt(cols[m][0] ** 2 + cols[m][1] ** 2 + cols[m][2] ** 2)
+            ok = np.abs(d) > 1e-12 * scale
+            li = _det3(b, cols[j], cols[k]) / d
+            lj = _det3(cols[i], b, cols[k]) / d
+            lk = _det3(cols[i], cols[j], b) / d
+            big = np.maximum(1.0, np.maximum(np.abs(li), np.maximum(np.abs(lj), np.abs(lk))))
+            ok = ok & (li >= -1e-10 * big) & (lj >= -1e-10 * big) & (lk >= -1e-10 * big)
+            F = c[i] * li + c[j] * lj + c[k] * lk
+            lo = np.where(ok, np.minimum(lo, F), lo)
+            hi = np.where(ok, np.maximum(hi, F), hi)
+        feasible = hi >= lo
+        # rays of the recession cone: circuits of four columns, signed minors as weights
+        for q in _QUADS:
+            mu = [(-1.0) ** r * D[_TIDX[tuple(m for m in q if m != q[r])]] for r in range(4)]
+            big = np.maximum(np.maximum(np.abs(mu[0]), np.abs(mu[1])),
+                             np.maximum(np.abs(mu[2]), np.abs(mu[3])))
+            pos = big > 1e-12
+            neg = pos.copy()
+            for m_ in mu:
+                pos = pos & (m_ >= -1e-10 * big)
+                neg = neg & (m_ <= 1e-10 * big)
+            sgn = np.where(pos, 1.0, np.where(neg, -1.0, 0.0))
+            push = sgn * sum(c[m] * mu[r] for r, m in enumerate(q)) / np.where(big > 0, big, 1.0)
+            hi = np.where(feasible & (push > 1e-10), np.inf, hi)
+            lo = np.where(feasible & (push < -1e-10), -np.inf, lo)
+    return lo, hi
+
+
+def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.ndarray:
+    """The friction values that decide (15w) for a set of values: its maximal rows.
+
+    A wedge at ``(mu_s, mu_t)`` is a wedge at every larger pair (the cones only widen),
+    so only the Pareto-maximal values need checking; for the problem's box that is the
+    corner ``(mu_s_max, mu_t_max)``.  Shape (m, 2).
+    """
+    if friction is None:
+        f = problem.friction
+        return np.array([[f.mu_s_max, f.mu_t_max]])
+    fr = np.unique(np.atleast_2d(np.asarray(friction, dtype=float)), axis=0)
+    keep = [r for r in range(fr.shape[0])
+            if not np.any(np.all(fr >= fr[r], axis=1) & np.any(fr > fr[r], axis=1))]
+    return fr[keep]
+
+
+def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: np.ndarray):
+    """Contacts on the grid for N pairs: A's edge (N, T), points and normals, COM x (T,)."""
+    T = theta.size
+    uh, inv = np.unique(d_A, return_inverse=True)
+    ch = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, T)))
+    inv = inv.reshape(-1)
+    e = ch.edge_right[inv]
+    xA = ch.x_right[inv]
+    xi = theta[None, :] + problem.psi[np.maximum(e, 0)]
+    nA = (-np.sin(xi), np.cos(xi))                   # inward normal of a ccw polygon's edge
+    qA = (xA, np.broadcast_to(d_A[:, None], e.shape))
+    phi = problem.omega + theta[None, :]             # direction of P -> v_n
+    hp = d_A_prime[:, None]
+    qAp = (hp * np.cos(phi) / np.sin(phi), np.broadcast_to(hp, (d_A_prime.size, T)))
+    nAp = (np.sin(phi), -np.cos(phi))                # inward normal of e_n (v_n -> P)
+    t = com_position(problem, theta)[:, 0]
+    return e, qA, nA, qAp, nAp, t
+
+
+def wedge_push_range(problem: Problem, theta: float | np.ndarray, d_A: np.ndarray | float,
+                     d_A_prime: np.ndarray | float, mu_s: float, mu_t: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Range ``[F_lo, F_hi]`` of A' pushes (part weights) a sticking A, A', P can balance.
+
+    Parameters
+    ----------
+    problem : Problem
+    theta : float or array (T,)
+        Rotation about P (rad).
+    d_A, d_A_prime : float or array (N,)
+        Heights of the toppling tip A and the pushing tip A' on e_n (mm).
+    mu_s, mu_t : float
+        Friction coefficients at P and at the tips.
+
+    Returns
+    -------
+    (F_lo, F_hi) : arrays (N, T)
+        ``F_lo > F_hi`` (``inf``, ``-inf``) when no static equilibrium exists or A misses
+        the part; ``F_hi = inf`` when a wedge holds against any squeeze.
+    """
+    th = _theta(theta)
+    dA = np.atleast_1d(np.asarray(d_A, dtype=float)).reshape(-1)
+    dAp = np.broadcast_to(np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1),
+                          dA.shape)
+    e, qA, nA, qAp, nAp, t = _geometry(problem, th, dA, dAp)
+    cols = _columns(qA, nA, qAp, nAp, float(mu_s), float(mu_t), problem.char_length)
+    b = (0.0, 1.0, t[None, :] / problem.char_length)   # balances the weight (1) at the COM
+    lo, hi = _range_from_columns(cols, b)
+    miss = e < 0
+    return np.where(miss, np.inf, lo), np.where(miss, -np.inf, hi)
+
+
+def wedge_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
+                      d_A_prime: np.ndarray, friction: np.ndarray | None = None, *,
+                      push_weights: float | None = None) -> np.ndarray:
+    """Slack of condition (15w), no wedged jam, for N pairs on a grid: shape (N, T).
+
+    ``max(F_lo - F, F - F_hi)`` in part weights (positive: no sticking equilibrium of A,
+    A', P at the jaw force ``F``), the worst case over the maximal friction values of
+    ``friction`` (default the problem's box: its upper corner, :func:`wedge_friction`).
+    ``F`` is ``push_weights``, default ``problem.jaw_force_weights``.  ``+inf`` where A
+    misses the part (conditions (15)-(16) judge that).  Evaluated in blocks of bounded
+    memory; each entry depends on its own pair and angle only.
+    """
+    F = problem.jaw_force_weights if push_weights is None else float(push_weights)
+    th = _theta(theta)
+    dA = np.asarray(d_A, dtype=float).reshape(-1)
+    dAp = np.asarray(d_A_prime, dtype=float).reshape(-1)
+    N, T = dA.size, th.size
+    out = np.full((N, T), np.inf)
+    step = max(1, _BLOCK // max(T, 1))
+    for ms, mt in wedge_friction(problem, friction):
+        for a in range(0, N, step):
+            b = min(N, a + step)
+            lo, hi = wedge_push_range(problem, th, dA[a:b], dAp[a:b], ms, mt)
+            with np.errstate(invalid="ignore"):
+                s = np.maximum(lo - F, F - hi)
+            out[a:b] = np.minimum(out[a:b], s)
+    return out
