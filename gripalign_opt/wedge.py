@@ -67,13 +67,11 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
     shape = np.broadcast(*[np.asarray(v) for col in cols for v in col], *b).shape
     lo = np.full(shape, np.inf)
     hi = np.full(shape, -np.inf)
+    norm = [np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) for g in cols]
     with np.errstate(divide="ignore", invalid="ignore"):
         for (i, j, k), d in zip(_TRIPLES, D):
             # a basis is singular when its determinant vanishes against its columns' size
-            scale = 1.0
-            for m in (i, j, k):
-                scale = scale * np.sqrt(cols[m][0] ** 2 + cols[m][1] ** 2 + cols[m][2] ** 2)
-            ok = np.abs(d) > 1e-12 * scale
+            ok = np.abs(d) > 1e-12 * (norm[i] * norm[j] * norm[k])
             li = _det3(b, cols[j], cols[k]) / d
             lj = _det3(cols[i], b, cols[k]) / d
             lk = _det3(cols[i], cols[j], b) / d
