@@ -354,10 +354,11 @@ def test_sweep_rejects_bad_input():
         sweep(load_problem("lever"), d, offsets=[0.0], trials=1, progress=False)
 
 
-def test_wedge_jam_the_certificate_misses():
-    """A certified design that jams at high friction: the jam angle is where a wedged,
-    sticking equilibrium of A, A', P exists (an LP over the full friction cones), which the
-    rolling condition (15) -- one sliding mode -- does not rule out."""
+def test_wedge_jam_in_simulation():
+    """A design that (15)-(16) pass and that jams at high friction: the jam angle is where a
+    wedged, sticking equilibrium of A, A', P exists (an LP over the full friction cones),
+    which the rolling condition (15) -- one sliding mode -- does not rule out, and which
+    condition (15w) of the certificate now rejects (tests/test_wedge.py)."""
     from pathlib import Path
 
     from gripalign_opt import certify, load_design
@@ -365,7 +366,7 @@ def test_wedge_jam_the_certificate_misses():
 
     d = load_design(Path(__file__).parent / "data" / "sim_wedge_design.json")
     p = d.problem
-    assert certify(p, d, window=False).valid
+    assert [c.name for c in certify(p, d, window=False).failed] == ["wedged jam (15w)"]
     angles = np.arange(0.5, 30.0, 0.5)
     wedged = [t for t in angles if wedge_equilibrium(p, d, t, 0.24, 0.151)]
     assert wedged and min(wedged) == pytest.approx(6.5) and max(wedged) == pytest.approx(9.5)
