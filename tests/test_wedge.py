@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gripalign_opt import certify, example_design, load_design, offset_response
+from gripalign_opt import certify, load_design, offset_response
 from gripalign_opt._random import random_design, random_problem
 from gripalign_opt.errors import GripAlignError
 from gripalign_opt.geometry import chord
