@@ -121,11 +121,14 @@ _PAIR_CONDITIONS = ("pushing phase", "theta_d < theta_T", "theta_d < theta_E", "
 
 
 def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
-                     friction: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
+                     friction: np.ndarray, *, screen: bool = False
+                     ) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
     """Conditions of the toppling pair (A, A') for N pairs: name -> (slack, theta_deg).
 
     Slacks in the units of the certificate (mm, deg for the critical angles, part weights
-    for the wedge (15w)).
+    for the wedge (15w)).  With ``screen`` (the sampler's search) the wedge, the costliest,
+    is evaluated only for pairs that pass every other condition; the rest get NaN there
+    (they fail anyway).
     """
     N = dA.size
     td = problem.theta_d
@@ -139,21 +142,33 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     out["theta_d < theta_E"] = (np.degrees(tE - td), None)
     T = theta.size
     chunk = max(1, int(400_000 // T))
-    acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp", "s15w")}
+    acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp")}
     Vn = vertex_functions(problem, theta)[:, -1]
+
+    def worst(key: str, v: np.ndarray, rows: np.ndarray) -> None:
+        j = np.argmin(v, axis=1)
+        acc[key][0][rows] = v[np.arange(rows.size), j]
+        acc[key][1][rows] = np.degrees(theta[j])
+
     for a in range(0, N, chunk):
-        b = min(N, a + chunk)
-        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
-        tr["sAp"] = Vn[None, :] - dAp[a:b, None]
-        tr["s15w"] = wedge_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
-        for key in acc:
-            v = tr[key]
-            j = np.argmin(v, axis=1)
-            acc[key][0][a:b] = v[np.arange(b - a), j]
-            acc[key][1][a:b] = np.degrees(theta[j])
+        rows = np.arange(a, min(N, a + chunk))
+        tr = toppling_slacks_grid(problem, theta, dA[rows], dAp[rows], friction)
+        tr["sAp"] = Vn[None, :] - dAp[rows, None]
+        for key in ("s15", "s16", "sAp"):
+            worst(key, tr[key], rows)
     out["toppling (15)"] = acc["s15"]
     out["toppling (16)"] = acc["s16"]
     out["A' on e_n"] = acc["sAp"]
+    todo = np.arange(N)
+    acc["s15w"] = (np.full(N, np.nan), np.full(N, np.nan))
+    if screen:
+        ok = np.ones(N, dtype=bool)
+        for name in _PAIR_CONDITIONS[:-1]:
+            ok &= out[name][0] > 0
+        todo = np.flatnonzero(ok)
+    for a in range(0, todo.size, chunk):
+        rows = todo[a:a + chunk]
+        worst("s15w", wedge_slacks_grid(problem, theta, dA[rows], dAp[rows], friction), rows)
     out[WEDGE] = acc["s15w"]
     out["_theta_T"] = (tT, None)
     out["_theta_E"] = (tE, None)

@@ -162,7 +162,7 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     iAp, iA = (g.ravel() for g in np.meshgrid(np.arange(len(Ap)), np.arange(len(A)), indexing="ij"))
     pos = (A.z[iA] > 0) & (Ap.z[iAp] > 0)
-    pc = _pair_conditions(problem, A.z[iA], Ap.z[iAp], theta, fr)
+    pc = _pair_conditions(problem, A.z[iA], Ap.z[iAp], theta, fr, screen=True)
     feas = _pair_ok(pc, iA.size) & pos
     if progress:
         progress(1)
