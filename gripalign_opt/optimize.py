@@ -530,7 +530,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         lim: tuple[str, ...] = ("certificate",)
         if best_start is not None:
             lim = nlp.binding(best_start[0], 0.0, best_start[1])[:2] or lim
-        return fail("failed", why, n_starts, max_refine, limiting=lim)
+        return fail("failed", why, n_starts, refine, limiting=lim)
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
                        tuple(statuses), lp_status, refine, nt, COPIES.size, mg)
