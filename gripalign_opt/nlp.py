@@ -419,7 +419,10 @@ class HeightsNLP:
         opti.subject_to(g >= 0)
         opti.minimize(-s)
         opts = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                "ipopt.max_iter": 100, "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6}
+                # heights to 1e-6 mm are far below what certify resolves; a looser
+                # tolerance cut the iterations 10-35 % on fig11 and random parts
+                "ipopt.max_iter": 100, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
+                "ipopt.acceptable_iter": 5}
         opts.update(self.ipopt_options)
         opti.solver("ipopt", opts)
         self._opti = opti
