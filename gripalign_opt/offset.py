@@ -21,12 +21,12 @@ import numpy as np
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import com_position, rotated_vertices, vertex_functions
+from .geometry import _chord_from, com_position, rotated_vertices, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
-           "DEFAULT_RESOLUTION_DEG"]
+           "DEFAULT_RESOLUTION_DEG", "PATH_STEP_MM"]
 
 #: Default theta step (deg) of every check; tests show refining it changes no verdict.
 DEFAULT_RESOLUTION_DEG = 0.05
@@ -40,7 +40,8 @@ ALIGNED = "aligned"
 OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early",
             "over-rotated", "stalls: rolling condition (15) fails",
             "ejected: A passes over the part (16)", "A' leaves e_n",
-            "falls away from A (theta_T/theta_E)", "no form closure")
+            "falls away from A (theta_T/theta_E)", "no form closure",
+            "A leaves after first contact", "A' leaves after first contact")
 _CODE = {name: i for i, name in enumerate(OUTCOMES)}
 _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
                           _CODE["stalls: rolling condition (15) fails"],
@@ -49,16 +50,53 @@ _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
 
 @dataclass(frozen=True)
 class OffsetOutcome:
-    """What the model predicts when the whole gripper is shifted by ``delta`` mm."""
+    """What the model predicts when the whole gripper is shifted by ``delta`` mm.
+
+    Attributes
+    ----------
+    delta : float
+        Gripper offset (mm).
+    outcome : str
+        One of :data:`OUTCOMES`.
+    final_theta_deg : float or None
+        Part angle (deg) at the end of closing: theta_d's pocket angle when the part rose
+        into the pocket, the stall angle, or where the motion failed.
+    first_contact : str or None
+        ``"B"`` or ``"B_prime"``: the first fixturing tip to touch, if one did.
+    theta_1_deg : float or None
+        Angle (deg) of that first fixturing contact (P on the table).
+    alignment : str or None
+        For an aligned outcome: ``"strict"`` -- the part ends the closing in the four-tip
+        pocket (delta = 0, or delta > 0 and the part rose into the raised pocket);
+        ``"settled"`` -- the jaws stall within tol of theta_d short of the pocket and the part
+        is assumed to settle into it when lifted (delta < 0: it drops ``-delta`` mm in the
+        jaws).  ``None`` otherwise.
+    lift_mm : float
+        Height (mm) of P above the table at the end of closing.
+    """
 
     delta: float
     outcome: str
     final_theta_deg: float | None
     first_contact: str | None = None
+    theta_1_deg: float | None = None
+    alignment: str | None = None
+    lift_mm: float = 0.0
 
     @property
     def aligned(self) -> bool:
         return self.outcome == ALIGNED
+
+    @property
+    def strict(self) -> bool:
+        """Aligned without relying on the part settling when lifted."""
+        return self.alignment == "strict"
+
+    def to_dict(self) -> dict:
+        return {"delta": self.delta, "outcome": self.outcome,
+                "final_theta_deg": self.final_theta_deg, "first_contact": self.first_contact,
+                "theta_1_deg": self.theta_1_deg, "alignment": self.alignment,
+                "lift_mm": self.lift_mm}
 
 
 def theta_grid(theta_max: float, resolution_deg: float) -> np.ndarray:
@@ -181,6 +219,224 @@ def _classify(problem: Problem, theta: np.ndarray, below: np.ndarray, push_bad: 
     return code, final, who
 
 
+# ---- continuation after the first fixturing contact (delta > 0) -----------------------
+#: Path points of the continuation are lattice offsets on this stride (mm), doubled until
+#: a path has at most ``_PATH_MAX`` steps; the window scan visits the same points.
+PATH_STEP_MM = 0.05
+_PATH_MAX = 16
+_JUMP = math.radians(1.0)   # a larger step of theta_F(s) between path points is a fold
+
+
+def _path_stride(delta: np.ndarray) -> np.ndarray:
+    """Stride (in lattice steps) of the continuation's path points for offsets ``delta``."""
+    m = np.ceil(np.log2(np.maximum(np.asarray(delta, float) / (PATH_STEP_MM * _PATH_MAX),
+                                   1e-300)))
+    return (_COARSE * 2 ** np.clip(m, 0, 30)).astype(np.int64)
+
+
+def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarray,
+                delta: np.ndarray, h0: np.ndarray, right: np.ndarray, mu_t: np.ndarray,
+                watch: tuple[bool, bool, bool] = (True, True, True)
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Quasi-static check of a three-tip path with P off the table (delta > 0).
+
+    Path point k of row m: the part at angle ``theta[m, k]`` (rad) with P lifted by
+    ``delta[m] - s[m, k]`` mm, touching three tips; tip c at height ``h0[c, m]`` (its
+    nominal height) on the right (``right[c, m]``) or the left jaw.  In the frame of the
+    part on the table this is every tip at ``h0 + s``; the angle is the one where the
+    path's constraint holds (formulations/offset_response.md, item 5).  ``ok`` masks the
+    padding; the last point of a row is the pocket (``s = 0``), where the check ends.
+
+    Returns per row the index of the first point where the path fails at some ``mu_t``
+    (``K`` if none) and why: the tip (0, 1, 2) whose normal force would have to be negative
+    (it leaves), 3 if the part cannot go on (the jaws stall: a fold or break of the path,
+    the jaws having to open, a vertex under the table) or -1 if it reaches the pocket.  A
+    tip leaving before the path is blocked, at any ``mu_t``, wins; then the earliest.
+    Only the tips in ``watch`` are checked for leaving.
+    """
+    M, K = theta.shape
+    last = ok.sum(axis=1) - 1
+    th = np.where(ok & np.isfinite(theta), theta, 0.0)
+    V = rotated_vertices(problem, th.ravel()).reshape(M, K, -1, 2)
+    n = V.shape[2]
+    c, si = np.cos(th), np.sin(th)
+    kk = np.clip(np.minimum(np.arange(K)[None, :], last[:, None] - 1), 0, None)
+    cols_n, cols_t, q_all, xs = [], [], [], []
+    broken = ~np.isfinite(theta)
+    for ci in range(3):
+        h = h0[ci][:, None] + s
+        ch = _chord_from(problem, V, h)
+        rt = right[ci][:, None]
+        x = np.where(rt, ch.x_right, ch.x_left)
+        e = np.where(rt, ch.edge_right, ch.edge_left)
+        broken = broken | np.isnan(x) | (e < 0)
+        ee = np.maximum(e, 0)[..., None, None]
+        a = np.take_along_axis(V, ee, axis=2)[:, :, 0]
+        b = np.take_along_axis(V, (ee + 1) % n, axis=2)[:, :, 0]
+        u = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)   # edge direction
+        q = np.stack([np.nan_to_num(x), h], axis=-1)
+        # the tip's place along its edge, in body coordinates (the rotation undone): the
+        # friction on the part points the way the tip slides over it, towards the next
+        # path point (the last point takes the step before)
+        along = (c * q[..., 0] + si * q[..., 1]) * (c * u[..., 0] + si * u[..., 1]) + \
+            (-si * q[..., 0] + c * q[..., 1]) * (-si * u[..., 0] + c * u[..., 1])
+        dm = np.concatenate([np.diff(along, axis=1), np.zeros((M, 1))], axis=1)
+        d = np.take_along_axis(dm, kk, axis=1)
+        sigma = np.sign(np.where(np.abs(d) > 1e-12, d, 0.0))
+        cols_n.append(np.stack([-u[..., 1], u[..., 0]], axis=-1))    # inward normal
+        cols_t.append(sigma[..., None] * u)
+        q_all.append(q)
+        xs.append(x)
+    t = com_position(problem, th.ravel())[:, 0].reshape(M, K)
+    rhs = np.stack([np.zeros_like(t), np.ones_like(t), t], axis=-1)  # minus the weight's wrench
+    end = np.arange(K)[None, :] >= last[:, None]
+    # kinematic failures, whatever the friction
+    thn = np.concatenate([th[:, 1:], th[:, -1:]], axis=1)
+    jump = (np.abs(thn - th) > _JUMP) & ~end
+    xr = np.where(right[0][:, None], xs[0], np.where(right[1][:, None], xs[1], xs[2]))
+    xl = np.where(~right[0][:, None], xs[0], np.where(~right[1][:, None], xs[1], xs[2]))
+    w = np.where(broken, np.nan, xr - xl)    # jaw opening, up to a constant
+    wn = np.concatenate([w[:, 1:], w[:, -1:]], axis=1)
+    opens = (wn > w + 1e-9) & ~end
+    low = (V[..., 1].min(axis=-1) + (delta[:, None] - s)) < -1e-9
+    kin = ok & (broken | jump | opens | low)
+    stop = _first(kin)
+    leave_at, leave_who = np.full(M, K), np.full(M, -1)
+    stall_at = stop.copy()
+    for mu in np.unique(mu_t):
+        f = [cn + mu * ct for cn, ct in zip(cols_n, cols_t)]
+        W = [np.concatenate([fi, (qi[..., 0] * fi[..., 1] - qi[..., 1] * fi[..., 0])[..., None]],
+                            axis=-1) for fi, qi in zip(f, q_all)]
+        D = _det3(*W)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lam = [_det3(*(W[:i] + [rhs] + W[i + 1:])) / np.where(D == 0, np.nan, D)
+                   for i in range(3)]
+        # every force negative: the path would need the squeeze to push the part down
+        # (self-locking, past a zero of D in mu_t): the jaws stall there; so does a
+        # singular (NaN) balance
+        lock = _first(ok & ~end & ~((lam[0] >= 0) | (lam[1] >= 0) | (lam[2] >= 0)))
+        first = np.stack([_first(ok & ~end & (li < 0)) if wi else np.full(M, K)
+                          for li, wi in zip(lam, watch)])
+        kmu = first.min(axis=0)
+        halt = np.minimum(stop, lock)
+        # a tip leaving (before this friction value's own stall) at any friction value fails
+        lv = (kmu < halt) & (kmu < leave_at)
+        leave_who = np.where(lv, first.argmin(axis=0), leave_who)
+        leave_at = np.where(lv, kmu, leave_at)
+        stall_at = np.minimum(stall_at, halt)
+    left = leave_at < K
+    return (np.where(left, leave_at, stall_at),
+            np.where(left, leave_who, np.where(stall_at < K, 3, -1)))
+
+
+def _det3(c1: np.ndarray, c2: np.ndarray, c3: np.ndarray) -> np.ndarray:
+    return (c1[..., 0] * (c2[..., 1] * c3[..., 2] - c3[..., 1] * c2[..., 2])
+            - c2[..., 0] * (c1[..., 1] * c3[..., 2] - c3[..., 1] * c1[..., 2])
+            + c3[..., 0] * (c1[..., 1] * c2[..., 2] - c2[..., 1] * c1[..., 2]))
+
+
+def _path_s(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Path points of the continuation for offsets ``delta`` > 0 (mm), shape (M,).
+
+    Returns ``s`` (M, K) mm, their lattice indices (point 0: ``delta`` rounded to the
+    lattice) and a mask: point 0 is ``delta`` itself, then the multiples of the stride
+    (:func:`_path_stride`) below it, down to 0.  On the lattice the points are those the
+    window scan visits, so their first contacts are already cached.
+    """
+    delta = np.asarray(delta, dtype=float)
+    st = _path_stride(delta)
+    top = np.ceil(delta / (st * LATTICE_MM) - 1e-9).astype(np.int64) - 1
+    K = int(top.max()) + 2 if delta.size else 1
+    k = np.arange(K)[None, :]
+    ok = k <= top[:, None] + 1
+    js = np.where(ok & (k > 0), (top[:, None] - (k - 1)) * st[:, None], 0)
+    js[:, 0] = np.rint(delta / LATTICE_MM).astype(np.int64)
+    s = np.where(k == 0, delta[:, None], js * LATTICE_MM)
+    return np.where(ok, s, 0.0), js, ok
+
+
+def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
+              thB: np.ndarray, thBp: np.ndarray, who: np.ndarray, H0: np.ndarray,
+              mu_t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What happens after the first fixturing contact for ``delta > 0`` (M rows).
+
+    ``s``, ``ok`` (M, K): the path points (:func:`_path_s`); ``thB``, ``thBp`` (M, K): the
+    first-contact angles (rad) of B and B' at heights ``H0 + s`` (``H0`` (M, 4): nominal
+    d_A, d_A', d_B, d_B'); ``who``: the first tip F (0 B, 1 B').  Returns (code, final
+    angle rad, alignment 1 strict / 2 settled / 0 none, P lift mm); item 5 of
+    formulations/offset_response.md.
+    """
+    M, K = s.shape
+    rows = np.arange(M)
+    last = ok.sum(axis=1) - 1
+    k = np.arange(K)[None, :]
+    fB = (who == 0)
+    thF = np.where(fB[:, None], thB, thBp)
+    thF2 = np.where(fB[:, None], thBp, thB)
+    dA, dAp, dB, dBp = H0.T
+    dF, dF2 = np.where(fB, dB, dBp), np.where(fB, dBp, dB)
+    # path 1: A, A' and F
+    k1, why1 = _path_check(problem, thF, s, ok, delta, np.stack([dA, dAp, dF]),
+                           np.stack([np.ones(M, bool), np.zeros(M, bool), fB]), mu_t)
+    # F2 met before F at an intermediate shift: the part is stopped on the way
+    k2 = _first(ok & (k < last[:, None]) & (thF2 < thF))
+    mate = np.where(fB, 0, 1)                 # F's jaw-mate: A for B, A' for B'
+    lv_mate = (why1 == mate) & (k1 < k2)
+    ki = np.minimum(k1, last)
+    # F's jaw-mate leaves: the part turns on, pushed by F and the other jaw's driving tip
+    # D', until the other fixturing tip F2 catches it.  It rises meanwhile (by how much is
+    # dynamics the model leaves out), so it is taken as caught only if F2 meets it at the
+    # shift where the mate left, within tol: a conservative test
+    top = problem.theta_d + problem.orientation_tolerance
+    dD = np.where(fB, dAp, dA)
+    catch = lv_mate & (thF2[rows, ki] <= top)
+    kc = k1
+    code = np.full(M, _CODE[ALIGNED])
+    final = thF[rows, last]
+    at = np.full(M, K)                        # path index where the motion ends
+    stall = (why1 >= 2) | (k2 <= k1)
+    at = np.where(stall, np.minimum(k1, k2), at)
+    final = np.where(stall, np.minimum(thF, thF2)[rows, np.minimum(at, last)], final)
+    code = np.where(stall, _CODE["jammed early"], code)
+    leave_code = np.where(fB, _CODE["A leaves after first contact"],
+                          _CODE["A' leaves after first contact"])
+    other_code = np.where(fB, _CODE["A' leaves after first contact"],
+                          _CODE["A leaves after first contact"])
+    lv_other = (why1 >= 0) & (why1 < 2) & (why1 != mate) & (k1 < k2)
+    code = np.where(lv_other, other_code, code)
+    code = np.where(lv_mate & ~catch, leave_code, code)
+    at = np.where((lv_other | lv_mate) & ~catch, k1, at)
+    final = np.where((lv_other | lv_mate) & ~catch, thF[rows, ki], final)
+    c = np.flatnonzero(catch)
+    if c.size:
+        # path 2: F, the other driving tip D' and F2, from where the jaw-mate left
+        idx = np.minimum(kc[c, None] + k, K - 1)
+        ok2 = ok[c][np.arange(c.size)[:, None], idx] & (kc[c, None] + k < K)
+        s2 = s[c][np.arange(c.size)[:, None], idx]
+        th2 = thF2[c][np.arange(c.size)[:, None], idx]
+        fBc = fB[c]
+        # F or F2 leaving here turns the part back towards path 1, where the jaw-mate
+        # leaves: the part is trapped between the two and carried up with them, so only
+        # D' leaving (the part turned on by F and F2) is a failure
+        kk2, why2 = _path_check(problem, th2, s2, ok2, delta[c], np.stack([dF[c], dD[c], dF2[c]]),
+                                np.stack([fBc, ~fBc, ~fBc]), mu_t, (False, True, False))
+        l2 = ok2.sum(axis=1) - 1
+        r2 = np.arange(c.size)
+        code[c] = np.where(why2 < 0, _CODE[ALIGNED],
+                           np.where(why2 == 3, _CODE["jammed early"], other_code[c]))
+        at[c] = np.where(why2 < 0, K, kc[c] + kk2)
+        final[c] = th2[r2, np.minimum(kk2, l2)]
+    tol = problem.orientation_tolerance
+    stalled = code == _CODE["jammed early"]
+    code = np.where(stalled & (final > problem.theta_d + tol), _CODE["over-rotated"], code)
+    code = np.where(stalled & (np.abs(final - problem.theta_d) <= tol), _CODE[ALIGNED], code)
+    reached = at >= K
+    align = np.where(code != _CODE[ALIGNED], 0, np.where(reached, 1, 2))
+    lift = delta - np.where(reached, 0.0, s[rows, np.minimum(at, last)])
+    return code, final, align, lift
+
+
+
 class _Cache:
     """Results keyed by (unique id, lattice index), for vectorised look-up.
 
@@ -236,6 +492,7 @@ class _WindowEngine:
     def __init__(self, problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray,
                  resolution_deg: float, friction: np.ndarray):
         self.problem, self.fr = problem, friction
+        self.mu_t = np.unique(friction[:, 1])
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
         self.theta = _response_theta(problem, resolution_deg)
         self.up, self.pair = np.unique(H0[:, :2], axis=0, return_inverse=True)
@@ -284,12 +541,29 @@ class _WindowEngine:
         pc = self._pc.get(self.pair[rows], js, lambda i, d: _topple(
             p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr,
             table=self.up.shape[0] >= 4 or i.size >= 8))
-        bc = self._bc.get(self.bid[rows], js, lambda i, d: self._contacts("right", i, d))
-        bpc = self._bpc.get(self.bpid[rows], js, lambda i, d: self._contacts("left", i, d))
+        bc = self._bc.get(self.bid[rows], js, self._contact_fn("right"))
+        bpc = self._bpc.get(self.bpid[rows], js, self._contact_fn("left"))
         below = np.any(self.H0[rows] + (js * LATTICE_MM)[:, None] <= 0, axis=1)
-        return _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
-                         pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
-                         bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
+        code, final, who = _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
+                                     pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
+                                     bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
+        go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code))
+        if go.size:
+            r = rows[go]
+            s, pj, ok = _path_s(js[go] * LATTICE_MM)
+            K = s.shape[1]
+            tB = self._bc.get(np.repeat(self.bid[r], K), pj.ravel(), self._contact_fn("right"))
+            tBp = self._bpc.get(np.repeat(self.bpid[r], K), pj.ravel(), self._contact_fn("left"))
+            c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB[:, 1].reshape(-1, K),
+                                     tBp[:, 1].reshape(-1, K), who[go], self.H0[r],
+                                     self.mu_t)
+            keep = self.closure_ok[r] | (c2 != _CODE[ALIGNED])
+            code[go] = np.where(keep, c2, code[go])
+            final[go] = np.where(keep, f2, final[go])
+        return code, final, who
+
+    def _contact_fn(self, side: str):
+        return lambda i, d: self._contacts(side, i, d)
 
     def aligned(self, rows: np.ndarray, js: np.ndarray) -> np.ndarray:
         return self.evaluate(rows, js)[0] == _CODE[ALIGNED]
@@ -394,8 +668,34 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     below = a([min(dA, dAp, dB, dBp) + d <= 0])
     code, final, who = _classify(problem, theta, below, push_bad, kf, why, nB, thB, nBp, thBp,
                                  a([_closure_ok(design)]))
-    w = {0: "B", 1: "B_prime"}.get(int(who[0]))
-    return OffsetOutcome(d, OUTCOMES[int(code[0])], math.degrees(float(final[0])), w)
+    w = int(who[0])
+    th1 = float(min(thB[0], thBp[0]))
+    align = 1 if d == 0.0 else 2
+    lift = 0.0
+    if _continues(d, w, th1, int(code[0])):
+        s, _, ok = _path_s(a([d]))
+        sk = s[0]
+        K = sk.size
+        tB = _contact(problem, dA + sk, dB + sk, np.full(K, xAB), "right", theta)[1]
+        tBp = _contact(problem, dAp + sk, dBp + sk, np.full(K, xApBp), "left", theta)[1]
+        c2, f2, al2, l2 = _continue(problem, a([d]), s, ok, tB[None], tBp[None], a([w]),
+                                    a([[dA, dAp, dB, dBp]]), fr[:, 1])
+        if _closure_ok(design) or c2[0] != _CODE[ALIGNED]:
+            code, final, align, lift = c2, f2, int(al2[0]), float(l2[0])
+    name = {0: "B", 1: "B_prime"}.get(w)
+    out = OUTCOMES[int(code[0])]
+    return OffsetOutcome(d, out, math.degrees(float(final[0])), name,
+                         None if name is None else math.degrees(th1),
+                         None if out != ALIGNED else ("strict" if align == 1 else "settled"),
+                         lift)
+
+
+def _continues(delta, who, th1, code) -> bool:
+    """Whether the continuation after the first fixturing contact decides the outcome:
+    delta > 0, a fixturing tip met after theta = 0, the toppling phase fine up to it and the
+    first contact not past theta_d + tol (formulations/offset_response.md, item 5)."""
+    return (np.asarray(delta) > 0) & (np.asarray(who) >= 0) & (np.asarray(th1) > 0) & \
+        ((np.asarray(code) == _CODE[ALIGNED]) | (np.asarray(code) == _CODE["jammed early"]))
 
 
 def offset_window(problem: Problem, design: Design, *,
