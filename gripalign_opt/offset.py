@@ -236,7 +236,7 @@ def _path_stride(delta: np.ndarray) -> np.ndarray:
 
 def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarray,
                 delta: np.ndarray, h0: np.ndarray, right: np.ndarray, mu_t: np.ndarray,
-                watch: tuple[bool, bool, bool] = (True, True, True)
+                watch: tuple[bool, bool, bool] = (True, True, True), forces: list | None = None
                 ) -> tuple[np.ndarray, np.ndarray]:
     """Quasi-static check of a three-tip path with P off the table (delta > 0).
 
@@ -252,7 +252,8 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     (it leaves), 3 if the part cannot go on (the jaws stall: a fold or break of the path,
     the jaws having to open, a vertex under the table) or -1 if it reaches the pocket.  A
     tip leaving before the path is blocked, at any ``mu_t``, wins; then the earliest.
-    Only the tips in ``watch`` are checked for leaving.
+    Only the tips in ``watch`` are checked for leaving.  ``forces``, if a list, receives
+    the normal forces (3, M, K), in part weights, for each ``mu_t`` (for tests).
     """
     M, K = theta.shape
     last = ok.sum(axis=1) - 1
@@ -311,6 +312,8 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
         with np.errstate(invalid="ignore", divide="ignore"):
             lam = [_det3(*(W[:i] + [rhs] + W[i + 1:])) / np.where(D == 0, np.nan, D)
                    for i in range(3)]
+        if forces is not None:
+            forces.append(np.stack(lam))
         # every force negative: the path would need the squeeze to push the part down
         # (self-locking, past a zero of D in mu_t): the jaws stall there; so does a
         # singular (NaN) balance

@@ -1,0 +1,201 @@
+"""The offset response after the first fixturing contact for delta > 0 (P lifts off).
+
+Kinematics and forces of the three-tip path against a brute-force solve (signed distances
+to the posed polygon, root finding, a 3x3 balance), and the outcomes the simulation found
+(formulations/simulation.md, item 1 and 5).
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from gripalign_opt import example_design, load_design, offset_response, offset_window
+from gripalign_opt import offset as O
+
+DATA = Path(__file__).parent / "data"
+
+
+def _posed(problem, theta, lift):
+    c, s = math.cos(theta), math.sin(theta)
+    R = np.array([[c, -s], [s, c]])
+    return problem.vertices @ R.T + np.array([0.0, lift])
+
+
+def _signed_distance(V, q):
+    """Distance from the points q (..., 2) to the convex CCW polygon V, negative inside."""
+    q = np.asarray(q, dtype=float)[..., None, :]
+    a, e = V, np.roll(V, -1, axis=0) - V
+    t = np.clip(((q - a) * e).sum(-1) / (e * e).sum(-1), 0.0, 1.0)
+    dist = np.linalg.norm(q - (a + t[..., None] * e), axis=-1).min(-1)
+    inside = (e[:, 0] * (q - a)[..., 1] - e[:, 1] * (q - a)[..., 0] >= 0).all(-1)
+    return np.where(inside, -dist, dist)
+
+
+def _jaw_x(V, z, side):
+    """x where a tip at height z, coming from ``side``, touches the polygon V."""
+    xs = np.linspace(V[:, 0].min() - 1, V[:, 0].max() + 1, 4001)
+    sd = _signed_distance(V, np.stack([xs, np.full_like(xs, z)], -1))
+    ins = np.flatnonzero(sd < 0)
+    i = ins[-1] if side == "right" else ins[0]
+    j = i + 1 if side == "right" else i - 1
+    return brentq(lambda x: float(_signed_distance(V, np.array([x, z]))), xs[i], xs[j],
+                  xtol=1e-12)
+
+
+def _edge_at(V, q):
+    """Index of the edge of V through the boundary point q."""
+    d = []
+    for a, b in zip(V, np.roll(V, -1, axis=0)):
+        e = b - a
+        t = np.clip(np.dot(q - a, e) / np.dot(e, e), 0.0, 1.0)
+        d.append(np.linalg.norm(q - (a + t * e)))
+    return int(np.argmin(d))
+
+
+def _brute_pose(problem, design, delta, lift, theta_guess):
+    """theta at which A and B (right jaw) both touch the part lifted by ``lift`` mm, the
+    tips at their heights + delta: a root of B's signed distance, the jaw placed by A."""
+    h = design.heights
+    x_ab = design.offsets["x_AB"]
+
+    def g(th):
+        V = _posed(problem, th, lift)
+        xa = _jaw_x(V, h["d_A"] + delta, "right")
+        return float(_signed_distance(V, np.array([xa + x_ab, h["d_B"] + delta])))
+    d = math.radians(0.5)
+    return brentq(g, theta_guess - d, theta_guess + d, xtol=1e-12)
+
+
+def _code_path(problem, design, delta):
+    theta = O._response_theta(problem, O.DEFAULT_RESOLUTION_DEG)
+    (dA, dAp, dB, dBp), (xAB, _) = design.arrays()
+    s, _, ok = O._path_s(np.array([delta]))
+    sk = s[0][ok[0]]
+    th = O._contact(problem, dA + sk, dB + sk, np.full(sk.size, xAB), "right", theta)[1]
+    return sk, th
+
+
+def test_path_kinematics_match_a_brute_force_solve():
+    """Fig. 12 at delta = +0.5: B meets first; along the path with P lifted by delta - s
+    the angle where A and B both touch equals an independent root solve."""
+    d = example_design("fig12")
+    p = d.problem
+    delta = 0.5
+    sk, th = _code_path(p, d, delta)
+    assert sk[0] == delta and sk[-1] == 0.0 and np.all(np.diff(sk) < 0)
+    for s, t in zip(sk, th):
+        tb = _brute_pose(p, d, delta, delta - s, t)
+        assert math.degrees(t) == pytest.approx(math.degrees(tb), abs=2e-3)
+    # the path starts at the first contact (P on the table) and ends in the pocket
+    assert math.degrees(th[0]) == pytest.approx(offset_response(p, d, delta).theta_1_deg,
+                                                abs=1e-9)
+    assert math.degrees(th[-1]) == pytest.approx(p.theta_d_deg, abs=2e-3)
+
+
+def _brute_forces(problem, design, delta, s, ds, theta, thetan, mu):
+    """Normal forces (part weights) at A, A', B on the path point s, by a 3x3 solve with
+    contact points, normals and sliding directions from the brute-force geometry."""
+    h = design.heights
+    x_ab = design.offsets["x_AB"]
+    out = []
+    for th, ss in ((theta, s), (thetan, s - ds)):
+        V = _posed(problem, th, delta - ss)
+        za, zap, zb = h["d_A"] + delta, h["d_A_prime"] + delta, h["d_B"] + delta
+        xa = _jaw_x(V, za, "right")
+        xap = _jaw_x(V, zap, "left")
+        out.append((V, [np.array([xa, za]), np.array([xap, zap]), np.array([xa + x_ab, zb])],
+                    th, delta - ss))
+    (V, pts, th, lift), (Vn, ptsn, thn, liftn) = out
+    cols = []
+    for q, qn in zip(pts, ptsn):
+        e = _edge_at(V, q)
+        u = V[(e + 1) % len(V)] - V[e]
+        u /= np.linalg.norm(u)
+        n_in = np.array([-u[1], u[0]])
+        # body coordinates of the contact: undo lift and rotation
+        c, si = math.cos(th), math.sin(th)
+        cn, sn = math.cos(thn), math.sin(thn)
+        b0 = np.array([[c, si], [-si, c]]) @ (q - [0, lift])
+        b1 = np.array([[cn, sn], [-sn, cn]]) @ (qn - [0, liftn])
+        ub = np.array([[c, si], [-si, c]]) @ u
+        f = n_in + mu * np.sign(np.dot(b1 - b0, ub)) * u
+        r = q - [0, lift]                       # moment arm about P
+        cols.append([f[0], f[1], r[0] * f[1] - r[1] * f[0]])
+    g = _posed(problem, th, 0.0)                # only for the COM
+    c, si = math.cos(th), math.sin(th)
+    com = np.array([[c, -si], [si, c]]) @ problem.com
+    return np.linalg.solve(np.array(cols).T, [0.0, 1.0, com[0]])
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.08])
+def test_path_forces_match_a_brute_force_balance(mu):
+    d = example_design("fig12")
+    p = d.problem
+    delta = 0.5
+    sk, th = _code_path(p, d, delta)
+    K = sk.size
+    (dA, dAp, dB, _), _ = d.arrays()
+    forces = []
+    O._path_check(p, th[None], sk[None], np.ones((1, K), bool), np.array([delta]),
+                  np.array([[dA], [dAp], [dB]]), np.array([[True], [False], [True]]),
+                  np.array([mu]), forces=forces)
+    lam = forces[0][:, 0, :]
+    for k in (0, 4, 8):
+        tb = _brute_pose(p, d, delta, delta - sk[k], th[k])
+        tn = _brute_pose(p, d, delta, delta - sk[k] + 0.01, th[k + 1])
+        ref = _brute_forces(p, d, delta, sk[k], 0.01, tb, tn, mu)
+        np.testing.assert_allclose(lam[:, k], ref, rtol=2e-3, atol=2e-3)
+    # Fig. 12: A would have to pull -- the simulation sees A leave as B touches (then
+    # B' catches the part and it rises into the pocket)
+    assert np.all(lam[0, :-1] < 0) and np.all(lam[1:, :-1] > 0)
+
+
+@pytest.mark.parametrize("delta", [0.25, 0.5])
+def test_fig12_rises_into_the_raised_pocket(delta):
+    """The simulation: strict success at +0.25 / +0.5 with P lifted by delta (both engines);
+    the old rule stopped the part at theta_1 (aligned only within tol, P on the table)."""
+    d = example_design("fig12")
+    r = offset_response(d.problem, d, delta)
+    assert r.aligned and r.strict
+    assert r.first_contact == "B" and r.theta_1_deg < d.problem.theta_d_deg - 0.3
+    assert r.final_theta_deg == pytest.approx(d.problem.theta_d_deg, abs=0.01)
+    assert r.lift_mm == pytest.approx(delta)
+
+
+def test_below_zero_the_part_must_settle():
+    d = example_design("fig12")
+    r = offset_response(d.problem, d, -0.5)
+    assert r.aligned and r.alignment == "settled" and not r.strict
+    assert r.final_theta_deg == pytest.approx(r.theta_1_deg) and r.lift_mm == 0.0
+    assert offset_response(d.problem, d, 0.0).strict
+
+
+def test_optimised_fig11_design_kicked_over_at_1_25():
+    """The simulation (50 of 50): B touches at 23.9 deg, A leaves, the part is flipped to
+    58 deg.  The model: A leaves as B touches, and B' cannot reach the part at that
+    height (checked here by brute force: B' misses the part up to theta_d + tol)."""
+    d = load_design(DATA / "optimized_fig11_design.json")
+    p = d.problem
+    r = offset_response(p, d, 1.25)
+    assert not r.aligned
+    assert r.outcome == "A leaves after first contact" and r.first_contact == "B"
+    h, x = d.heights, d.offsets["x_A_prime_B_prime"]
+    top = math.radians(p.theta_d_deg + math.degrees(p.orientation_tolerance))
+    for th in np.linspace(math.radians(r.theta_1_deg), top, 9):
+        V = _posed(p, th, 0.0)
+        xap = _jaw_x(V, h["d_A_prime"] + 1.25, "left")
+        assert _signed_distance(V, np.array([xap + x, h["d_B_prime"] + 1.25])) > 0
+
+
+def test_window_matches_a_fine_scan_with_the_continuation():
+    """The window engine (cached, on the lattice) against offset_response on a 0.01 mm
+    scan, for a design whose upper end is set by the continuation."""
+    d = load_design(DATA / "optimized_fig11_design.json")
+    lo, hi = offset_window(d.problem, d)
+    ds = np.arange(0.0, hi + 0.3, 0.01)
+    al = np.array([offset_response(d.problem, d, x).aligned for x in ds])
+    assert al[ds < hi - 0.011].all() and not al[ds > hi + 0.011].any()
+    assert offset_response(d.problem, d, hi + 0.02).outcome == "A leaves after first contact"
