@@ -358,16 +358,26 @@ def _path_s(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.where(ok, s, 0.0), js, ok
 
 
+def _t1(problem: Problem, thF: np.ndarray, s: np.ndarray, ok: np.ndarray, delta: np.ndarray,
+        dA: np.ndarray, dAp: np.ndarray, dF: np.ndarray, fB: np.ndarray, mu_t: np.ndarray
+        ) -> tuple[np.ndarray, np.ndarray]:
+    """Path 1 of the continuation: A, A' and the first fixturing tip F (B if ``fB``)."""
+    M = thF.shape[0]
+    return _path_check(problem, thF, s, ok, delta, np.stack([dA, dAp, dF]),
+                       np.stack([np.ones(M, bool), np.zeros(M, bool), fB]), mu_t)
+
+
 def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
               thB: np.ndarray, thBp: np.ndarray, who: np.ndarray, H0: np.ndarray,
-              mu_t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+              mu_t: np.ndarray, t1: tuple[np.ndarray, np.ndarray] | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What happens after the first fixturing contact for ``delta > 0`` (M rows).
 
     ``s``, ``ok`` (M, K): the path points (:func:`_path_s`); ``thB``, ``thBp`` (M, K): the
     first-contact angles (rad) of B and B' at heights ``H0 + s`` (``H0`` (M, 4): nominal
     d_A, d_A', d_B, d_B'); ``who``: the first tip F (0 B, 1 B').  Returns (code, final
     angle rad, alignment 1 strict / 2 settled / 0 none, P lift mm); item 5 of
-    formulations/offset_response.md.
+    formulations/offset_response.md.  ``t1``: path 1's check (:func:`_t1`), if known.
     """
     M, K = s.shape
     rows = np.arange(M)
@@ -378,9 +388,7 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     thF2 = np.where(fB[:, None], thBp, thB)
     dA, dAp, dB, dBp = H0.T
     dF, dF2 = np.where(fB, dB, dBp), np.where(fB, dBp, dB)
-    # path 1: A, A' and F
-    k1, why1 = _path_check(problem, thF, s, ok, delta, np.stack([dA, dAp, dF]),
-                           np.stack([np.ones(M, bool), np.zeros(M, bool), fB]), mu_t)
+    k1, why1 = _t1(problem, thF, s, ok, delta, dA, dAp, dF, fB, mu_t) if t1 is None else t1
     # F2 met before F at an intermediate shift: the part is stopped on the way
     k2 = _first(ok & (k < last[:, None]) & (thF2 < thF))
     mate = np.where(fB, 0, 1)                 # F's jaw-mate: A for B, A' for B'
@@ -510,6 +518,13 @@ class _WindowEngine:
                                    return_inverse=True)
         self.bid, self.bpid = bid.reshape(-1), bpid.reshape(-1)
         self._pc, self._bc, self._bpc = _Cache(3), _Cache(2), _Cache(2)
+        # path 1 of the continuation depends on (A, A') and F's combination only
+        self.t1r, t1r = np.unique(np.column_stack([self.pair, self.bid]), axis=0,
+                                  return_inverse=True)
+        self.t1l, t1l = np.unique(np.column_stack([self.pair, self.bpid]), axis=0,
+                                  return_inverse=True)
+        self.it1 = np.column_stack([t1r.reshape(-1), t1l.reshape(-1)])
+        self._t1c = (_Cache(2), _Cache(2))
         # chord ends are whole theta rows: bound them (a recomputed row is cheap), else
         # they hold most of a big ranking's memory
         lim = max(64, _X_CACHE_FLOATS // self.theta.size)
@@ -557,13 +572,35 @@ class _WindowEngine:
             K = s.shape[1]
             tB = self._bc.get(np.repeat(self.bid[r], K), pj.ravel(), self._contact_fn("right"))
             tBp = self._bpc.get(np.repeat(self.bpid[r], K), pj.ravel(), self._contact_fn("left"))
+            w = who[go]
+            t1 = np.empty((go.size, 2))
+            for side in (0, 1):
+                m = w == side
+                if m.any():
+                    t1[m] = self._t1c[side].get(self.it1[r[m], side], js[go][m],
+                                                self._t1_fn(side))
             c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB[:, 1].reshape(-1, K),
-                                     tBp[:, 1].reshape(-1, K), who[go], self.H0[r],
-                                     self.mu_t)
+                                     tBp[:, 1].reshape(-1, K), w, self.H0[r], self.mu_t,
+                                     (t1[:, 0].astype(int), t1[:, 1].astype(int)))
             keep = self.closure_ok[r] | (c2 != _CODE[ALIGNED])
             code[go] = np.where(keep, c2, code[go])
             final[go] = np.where(keep, f2, final[go])
         return code, final, who
+
+    def _t1_fn(self, side: int):
+        def compute(i: np.ndarray, d: np.ndarray):
+            u = (self.t1r if side == 0 else self.t1l)[i]
+            comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
+            hs = self.hr if side == 0 else self.hl
+            s, pj, ok = _path_s(d)
+            K = s.shape[1]
+            cache = self._bc if side == 0 else self._bpc
+            th = cache.get(np.repeat(u[:, 1], K), pj.ravel(),
+                           self._contact_fn("right" if side == 0 else "left"))[:, 1]
+            pr = self.up[u[:, 0]]
+            return _t1(self.problem, th.reshape(-1, K), s, ok, d, pr[:, 0], pr[:, 1],
+                       hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t)
+        return compute
 
     def _contact_fn(self, side: str):
         return lambda i, d: self._contacts(side, i, d)

@@ -242,7 +242,7 @@ def compare_random(n_designs: int = 200, *, per_part: int = 2, k: int = 4,
             m = offset_response(d.problem, d, float(delta))
             meta.append({"design": i, "delta": float(delta), "model_ok": m.aligned,
                          "model_outcome": m.outcome, "model_first": m.first_contact,
-                         "model_theta_1": m.final_theta_deg,
+                         "model_theta_1": m.theta_1_deg,
                          "theta_d_deg": d.problem.theta_d_deg, "certified": True})
     for i, d in enumerate(bad):
         ms, mt = draw_friction(d.problem, rng)
@@ -250,7 +250,7 @@ def compare_random(n_designs: int = 200, *, per_part: int = 2, k: int = 4,
         m = offset_response(d.problem, d, 0.0)
         meta.append({"design": -1 - i, "delta": 0.0, "model_ok": False,
                      "model_outcome": m.outcome, "model_first": m.first_contact,
-                     "model_theta_1": m.final_theta_deg,
+                     "model_theta_1": m.theta_1_deg,
                      "theta_d_deg": d.problem.theta_d_deg, "certified": False})
     sims = _map(_random_task, tasks, processes, progress, "random designs")
     rows, unc = [], []
