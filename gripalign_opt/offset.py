@@ -684,11 +684,27 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     """Predict the outcome when the whole gripper is shifted by ``delta`` mm in height.
 
     Rule (formulations/offset_response.md): A and A' topple the part with heights
-    ``d + delta``; the jaws stall at the first fixturing contact ``theta_1``; the result
-    is aligned iff toppling holds up to ``theta_1``, ``|theta_1 - theta_d|`` is within the
-    orientation tolerance and the four tips give form closure (a rigid shift of the
-    gripper leaves the four-tip grasp unchanged).  Any ``delta`` is allowed (it is not
-    rounded to the lattice).
+    ``d + delta`` up to the first fixturing contact ``theta_1``.  For ``delta <= 0`` the
+    jaws stall there (P on the table): aligned iff ``|theta_1 - theta_d|`` is within the
+    orientation tolerance ("settled" for ``delta < 0``).  For ``delta > 0`` P is free to
+    rise: the part follows the path of A, A' and the first fixturing tip (a quasi-static
+    force balance, worst case over the tip friction) into the four-tip pocket raised by
+    ``delta`` ("strict"), or a tip leaves ("A leaves after first contact", ...), or the
+    jaws stall on the way.  Aligned also needs the four tips' form closure (a rigid shift
+    of the gripper leaves the four-tip grasp unchanged).  Any ``delta`` is allowed (it is
+    not rounded to the lattice).
+
+    Parameters
+    ----------
+    problem, design
+    delta : float
+        Gripper offset (mm), positive up.
+    resolution_deg : float
+        Theta step (deg) of every check.
+
+    Returns
+    -------
+    OffsetOutcome
 
     Examples
     --------
