@@ -501,9 +501,10 @@ class _WindowEngine:
     """Offset responses of N designs on the offset lattice, with shared, cached parts."""
 
     def __init__(self, problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray,
-                 resolution_deg: float, friction: np.ndarray):
+                 resolution_deg: float, friction: np.ndarray, continuation: bool = True):
         self.problem, self.fr = problem, friction
         self.mu_t = np.unique(friction[:, 1])
+        self.continuation = bool(continuation)
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
         self.theta = _response_theta(problem, resolution_deg)
         self.up, self.pair = np.unique(H0[:, :2], axis=0, return_inverse=True)
@@ -565,7 +566,8 @@ class _WindowEngine:
         code, final, who = _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
                                      pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
                                      bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
-        go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code))
+        go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
+                            & self.continuation)
         if go.size:
             r = rows[go]
             s, pj, ok = _path_s(js[go] * LATTICE_MM)
@@ -654,33 +656,37 @@ def _closure_ok(design: Design) -> bool:
 def window_batch(problem: Problem, designs: list[Design], *,
                  resolution_deg: float = DEFAULT_RESOLUTION_DEG,
                  friction: np.ndarray | None = None, max_mm: float | None = None,
-                 closure_ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 closure_ok: np.ndarray | None = None, continuation: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Offset windows of many designs of one problem, sharing work (mm).
 
-    ``closure_ok`` (N,) may pass the designs' form-closure verdicts when known.
+    ``closure_ok`` (N,) may pass the designs' form-closure verdicts when known;
+    ``continuation`` as in :func:`offset_response`.
     """
     H0 = np.array([d.arrays()[0] for d in designs])
     O = np.array([d.arrays()[1] for d in designs])
     ok = closure_ok if closure_ok is not None else np.array([_closure_ok(d) for d in designs])
     return _window_arrays(problem, H0, O, ok, resolution_deg=resolution_deg, friction=friction,
-                          max_mm=max_mm)
+                          max_mm=max_mm, continuation=continuation)
 
 
 def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray, *,
                    resolution_deg: float = DEFAULT_RESOLUTION_DEG,
-                   friction: np.ndarray | None = None, max_mm: float | None = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
+                   friction: np.ndarray | None = None, max_mm: float | None = None,
+                   continuation: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """:func:`window_batch` for designs given as heights ``H0`` (N, 4) and offsets ``O`` (N, 2)."""
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
         max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
     if H0.shape[0] == 0:
         return np.zeros(0), np.zeros(0)
-    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).windows(max_mm)
+    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr,
+                         continuation).windows(max_mm)
 
 
 def offset_response(problem: Problem, design: Design, delta: float, *,
-                    resolution_deg: float = DEFAULT_RESOLUTION_DEG) -> OffsetOutcome:
+                    resolution_deg: float = DEFAULT_RESOLUTION_DEG,
+                    continuation: bool = True) -> OffsetOutcome:
     """Predict the outcome when the whole gripper is shifted by ``delta`` mm in height.
 
     Rule (formulations/offset_response.md): A and A' topple the part with heights
@@ -701,6 +707,9 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         Gripper offset (mm), positive up.
     resolution_deg : float
         Theta step (deg) of every check.
+    continuation : bool
+        False: the earlier rule for every delta -- the jaws stall at ``theta_1`` (what the
+        optimiser's NLP models; kept for comparisons).
 
     Returns
     -------
@@ -728,7 +737,7 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     th1 = float(min(thB[0], thBp[0]))
     align = 1 if d == 0.0 else 2
     lift = 0.0
-    if _continues(d, w, th1, int(code[0])):
+    if continuation and _continues(d, w, th1, int(code[0])):
         s, _, ok = _path_s(a([d]))
         sk = s[0]
         K = sk.size
@@ -756,14 +765,15 @@ def _continues(delta, who, th1, code) -> bool:
 
 def offset_window(problem: Problem, design: Design, *,
                   resolution_deg: float = DEFAULT_RESOLUTION_DEG,
-                  max_mm: float | None = None) -> tuple[float, float]:
+                  max_mm: float | None = None, continuation: bool = True
+                  ) -> tuple[float, float]:
     """The largest interval ``[lo, hi]`` (mm) of aligned offsets around 0.
 
     Offsets on a lattice of ``LATTICE_MM`` (0.005 mm): scan outward in 0.05 mm steps to
     the first non-aligned offset, then bisect on the lattice, so the window is good to
     0.01 mm (an aligned gap narrower than 0.05 mm inside it could be missed).
     ``(0, 0)`` when delta = 0 is not aligned.  ``max_mm`` caps the scan (default: the
-    part's width plus height).
+    part's width plus height); ``continuation`` as in :func:`offset_response`.
 
     Examples
     --------
@@ -772,5 +782,6 @@ def offset_window(problem: Problem, design: Design, *,
     >>> round(lo, 2), round(hi, 2)
     (-0.81, 0.63)
     """
-    lo, hi = window_batch(problem, [design], resolution_deg=resolution_deg, max_mm=max_mm)
+    lo, hi = window_batch(problem, [design], resolution_deg=resolution_deg, max_mm=max_mm,
+                          continuation=continuation)
     return float(lo[0]), float(hi[0])
