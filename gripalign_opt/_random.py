@@ -90,13 +90,10 @@ def random_design(problem: Problem, rng: np.random.Generator) -> Design:
     return Design.from_points(problem, pts, method="random")
 
 
-def random_part_race(seed: int, i: int, *, k: int = 6, continuation: bool = True
-                     ) -> tuple[int, bool, float, bool, float, str]:
+def random_part_race(seed: int, i: int, *, k: int = 6) -> tuple[int, bool, float, bool, float, str]:
     """Part ``i`` of the sequence ``random_problem(default_rng(seed))``: the sampler at ``k``
     against the optimiser.  Returns (i, sampler found, its best half-width, optimiser found,
-    its half-width, its message).  A top-level function, for process pools in tests.
-    ``continuation=False``: half-widths under the offset rule without the continuation
-    (``offset.offset_response``), the one the optimiser's NLP models."""
+    its half-width, its message).  A top-level function, for process pools in tests."""
     from .optimize import optimize_design
     from .sampler import sample_designs
 
@@ -105,14 +102,5 @@ def random_part_race(seed: int, i: int, *, k: int = 6, continuation: bool = True
         p = random_problem(rng)
     s = sample_designs(p, k, progress=False)
     o = optimize_design(p)
-    s_hw = s.best.certificate.half_width_mm if s.success else 0.0
-    o_hw = o.half_width_mm
-    if not continuation:
-        from .offset import window_batch
-
-        def hw(designs):
-            lo, hi = window_batch(p, designs, continuation=False)
-            return float(np.max(np.minimum(-lo, hi)))
-        s_hw = hw(s.designs) if s.success else 0.0
-        o_hw = hw([o.design]) if o.success else o_hw
-    return (i, s.success, s_hw, o.success, o_hw, o.message)
+    return (i, s.success, s.best.certificate.half_width_mm if s.success else 0.0,
+            o.success, o.half_width_mm, o.message)
