@@ -90,17 +90,30 @@ def random_design(problem: Problem, rng: np.random.Generator) -> Design:
     return Design.from_points(problem, pts, method="random")
 
 
-def random_part_race(seed: int, i: int, *, k: int = 6) -> tuple[int, bool, float, bool, float, str]:
+def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None
+                     ) -> tuple[int, bool, float, bool, float, str]:
     """Part ``i`` of the sequence ``random_problem(default_rng(seed))``: the sampler at ``k``
     against the optimiser.  Returns (i, sampler found, its best half-width, optimiser found,
-    its half-width, its message).  A top-level function, for process pools in tests."""
+    its half-width, its message).  With ``cap_mm`` the half-widths are min(half-width,
+    cap_mm), and the sampler's windows are scanned only that far (a window of many mm
+    costs a long scan and says nothing more about the race).  A top-level function, for
+    process pools in tests."""
+    from .offset import window_batch
     from .optimize import optimize_design
     from .sampler import sample_designs
 
     rng = np.random.default_rng(seed)
     for _ in range(i + 1):
         p = random_problem(rng)
-    s = sample_designs(p, k, progress=False)
+    s = sample_designs(p, k, rank=cap_mm is None, progress=False)
     o = optimize_design(p)
-    return (i, s.success, s.best.certificate.half_width_mm if s.success else 0.0,
-            o.success, o.half_width_mm, o.message)
+    if cap_mm is None:
+        s_hw = s.best.certificate.half_width_mm if s.success else 0.0
+        o_hw = o.half_width_mm
+    else:
+        s_hw = 0.0
+        if s.success:
+            lo, hi = window_batch(p, list(s.designs), max_mm=cap_mm)
+            s_hw = float(np.max(np.minimum(-lo, hi)))
+        o_hw = min(o.half_width_mm, cap_mm)
+    return (i, s.success, s_hw, o.success, o_hw, o.message)

@@ -627,7 +627,7 @@ class _WindowEngine:
             alive = np.flatnonzero(ok0)
             m = 1
             # coarse steps a block at a time: one call for many offsets shares the work
-            block = 16 if N <= 4 else 1
+            block = max(1, 64 // N)
             while alive.size and m * _COARSE <= jmax:
                 ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
                 rr = np.repeat(alive, ms.size)

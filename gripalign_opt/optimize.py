@@ -26,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from .certificate import Certificate, _access_conditions, _closure_arrays, certify
+from .certificate import Certificate, _access_conditions, _closure_arrays, certify, certify_many
 from .design import Design
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import theta_grid
+from .offset import LATTICE_MM, offset_response, theta_grid, window_batch
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -58,6 +58,9 @@ class OptimizeStats:
     theta_grid: int
     copies: int
     margin_mm: float
+    polish_s: float = 0.0
+    polish_rounds: int = 0
+    polish_gain_mm: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -330,9 +333,68 @@ def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br
 
 
 # ----------------------------------------------------------------------------- main
+#: Steps (mm) of the certified pattern search on the four heights (:func:`_polish`).
+POLISH_STEPS_MM = (0.2, 0.1, 0.05)
+
+
+def _polish(problem: Problem, design: Design, *, steps: tuple[float, ...] = POLISH_STEPS_MM,
+            max_rounds: int = 3) -> tuple[Design, int]:
+    """Improve a certified design by a pattern search on its four heights, judged by the
+    exact certificate (window half-width, then ``margin_mm``, then ``closure_margin``).
+
+    The NLP models the stall rule on its grid; the certificate follows the part past the
+    first fixturing contact for delta > 0 (formulations/offset_response.md), which can cut
+    one end of the window.  So the candidates are the window's centring shift (all four
+    heights moved by its midpoint) and +-step along each height; every candidate of a
+    round is judged in one batch, and only an improvement is kept.  The windows of a
+    round are scanned only a little beyond the best half-width (enough to rank them); the
+    design returned is certified in full.  Returns it and the number of improving rounds.
+    """
+    best, c0 = design, design.certificate
+    best_key = (c0.half_width_mm, c0.margin_mm, c0.closure_margin)
+    lo, hi = c0.offset_window_mm
+    x = np.array(design.arrays()[0], dtype=float)
+    rounds = 0
+    for h in steps:
+        for _ in range(max_rounds):
+            moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
+            moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
+            cands = []
+            for m in moves:
+                try:
+                    cands.append(Design.from_heights(problem, *(x + m), method="optimize"))
+                except GripAlignError:
+                    continue    # a height off the part: not a candidate
+            certs = certify_many(problem, cands, window=False)
+            # a window wider than the best is aligned just beyond both of its ends: two
+            # offset responses rule most candidates out before any window scan
+            edge = best_key[0] + LATTICE_MM
+            ok = [(d, c) for d, c in zip(cands, certs) if c.valid
+                  and offset_response(problem, d, edge).aligned
+                  and offset_response(problem, d, -edge).aligned]
+            if not ok:
+                break
+            cap = best_key[0] + 4 * max(steps) + 0.5
+            wl, wh = window_batch(problem, [d for d, _ in ok], max_mm=cap)
+            keys = [(min(-a, b), c.margin_mm, c.closure_margin) for a, b, (_, c) in zip(wl, wh, ok)]
+            j = max(range(len(ok)), key=lambda i: keys[i])
+            if not keys[j][0] > best_key[0] + 1e-9:
+                break
+            best, best_key, (lo, hi) = ok[j][0], keys[j], (float(wl[j]), float(wh[j]))
+            x = np.array(best.arrays()[0], dtype=float)
+            rounds += 1
+    if best is design:
+        return design, 0
+    c = certify(problem, best)
+    # the full certificate is the claim; keep the start if it is not better after all
+    if not (c.valid and c.half_width_mm > c0.half_width_mm):
+        return design, 0
+    return best.with_certificate(c), rounds
+
+
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
                     window_slack_mm: float = 0.005, max_refine: int = 2,
-                    keep_candidates: bool = False) -> OptimizeResult:
+                    keep_candidates: bool = False, polish: bool = True) -> OptimizeResult:
     """The robustness-maximising jaw design (widest certified offset window).
 
     Parameters
@@ -348,6 +410,10 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         Re-solves with a finer grid when a solution fails the certificate.
     keep_candidates : bool
         Also return every certified candidate (one per branch), e.g. for a Pareto plot.
+    polish : bool
+        Finish with a pattern search on the four heights judged by the exact certificate
+        (:func:`_polish`; steps ``POLISH_STEPS_MM``): the NLP models the stall rule, the
+        certificate the continuation past the first contact for delta > 0.
 
     Returns
     -------
@@ -531,9 +597,17 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         if best_start is not None:
             lim = nlp.binding(best_start[0], 0.0, best_start[1])[:2] or lim
         return fail("failed", why, n_starts, refine, limiting=lim)
+    t0 = time.perf_counter()
+    hw0 = best[1].certificate.half_width_mm
+    polished, rounds = _polish(problem, best[1]) if polish else (best[1], 0)
+    if polished is not best[1]:
+        candidates.append(polished)
+        best = (best[0], polished, best[2], best[3])
+    t_polish = time.perf_counter() - t0
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
-                       tuple(statuses), lp_status, refine, nt, COPIES.size, mg)
+                       tuple(statuses), lp_status, refine, nt, COPIES.size, mg,
+                       t_polish, rounds, polished.certificate.half_width_mm - hw0)
     lim = nlp.binding(best[2].heights, best[2].s, best[3])
     return OptimizeResult(True, "optimal", "", best[1], best[2].s, st,
                           tuple(candidates) if keep_candidates else (), best[3], best[2], lim)

@@ -23,6 +23,12 @@ def opt11(fig11):
     return optimize_design(fig11)
 
 
+@pytest.fixture(scope="module")
+def opt11_nlp(fig11):
+    """The NLP's own design, before the certified polish."""
+    return optimize_design(fig11, polish=False)
+
+
 # ------------------------------------------------------------------ smooth pieces
 def test_soft_chord_end_bounds_the_exact_one(fig11):
     """min - ln(m)/beta <= smin <= min, against the brute-force chord (geometry.chord)."""
@@ -143,24 +149,31 @@ def _stall_half_width(problem, designs):
     return np.minimum(-lo, hi)
 
 
-def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11):
+def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11, opt11_nlp):
     assert opt11.success and opt11.design.certificate.valid
     # an independent re-judgement at half the theta step
     c = certify(fig11, opt11.design, resolution_deg=0.025)
     assert c.valid
     assert abs(c.half_width_mm - opt11.half_width_mm) <= 0.011
     # the NLP's claim holds up in the exact judge of the rule it models (to the lattice)
-    hw = _stall_half_width(fig11, [opt11.design])[0]
-    assert hw >= opt11.s_nlp_mm - 0.011
+    hw = _stall_half_width(fig11, [opt11_nlp.design])[0]
+    assert hw >= opt11_nlp.s_nlp_mm - 0.011
     for k in (5, 10):
         res = sample_designs(fig11, k, rank=False, progress=False)
         assert hw >= _stall_half_width(fig11, res.designs).max()
     assert hw > 1.4   # the sampler's best at k = 40 is 1.395 mm (same rule)
+    # the claim: the certified window (the polish judges by it) beats the sampler's best
+    # certified one at k = 5 and 10
+    for k in (5, 10):
+        best = sample_designs(fig11, k, progress=False).best
+        assert opt11.half_width_mm >= best.certificate.half_width_mm
+    assert opt11.half_width_mm >= opt11_nlp.half_width_mm   # the polish only improves
 
 
-def test_optimum_beats_nearby_designs(fig11, opt11):
-    """No design on a small grid around the optimum's heights has a wider window."""
-    h = np.array(list(opt11.design.heights.values()))
+def test_optimum_beats_nearby_designs(fig11, opt11_nlp):
+    """No design on a small grid around the NLP optimum's heights has a wider window (by
+    the rule the NLP models)."""
+    h = np.array(list(opt11_nlp.design.heights.values()))
     rng = np.random.default_rng(5)
     designs = []
     for _ in range(12):
@@ -172,7 +185,7 @@ def test_optimum_beats_nearby_designs(fig11, opt11):
     from gripalign_opt import certify_many
     valid = [d for d, c in zip(designs, certify_many(fig11, designs, window=False)) if c.valid]
     # judged by the rule the NLP maximises (see _stall_half_width)
-    best = _stall_half_width(fig11, [opt11.design])[0]
+    best = _stall_half_width(fig11, [opt11_nlp.design])[0]
     assert np.all(_stall_half_width(fig11, valid) <= best + 0.011)
 
 
@@ -236,10 +249,15 @@ def test_embedded_parts_agree_with_the_sampler_at_k20(name):
         assert o.design.certificate.valid
 
 
+#: The race compares half-widths up to this (mm): beyond it both designs are very robust,
+#: and scanning windows of 10-20 mm (some random parts have them) would dominate the suite.
+RACE_CAP_MM = 3.0
+
+
 @pytest.fixture(scope="module")
 def random_race():
     """Fixed seed, 30 random parts: the sampler at k = 6 against the optimiser, on two
-    processes."""
+    processes; half-widths capped at RACE_CAP_MM."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
     from functools import partial
@@ -247,9 +265,12 @@ def random_race():
     from gripalign_opt._random import random_part_race
 
     with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
-        return list(ex.map(partial(random_part_race, 20261213, k=6), range(30)))
+        return list(ex.map(partial(random_part_race, 20261213, k=6, cap_mm=RACE_CAP_MM),
+                           range(30)))
 
 
+# both race tests on one xdist worker (``--dist loadgroup``), so the race runs once
+@pytest.mark.xdist_group("random_race")
 def test_random_parts_optimiser_finds_a_design_whenever_the_sampler_does(random_race):
     for i, s_ok, s_hw, o_ok, o_hw, msg in random_race:
         if s_ok:
@@ -259,11 +280,13 @@ def test_random_parts_optimiser_finds_a_design_whenever_the_sampler_does(random_
     assert sum(r[1] for r in random_race) >= 20   # the check has teeth: most parts have designs
 
 
+@pytest.mark.xdist_group("random_race")
 @pytest.mark.xfail(strict=True, reason=(
-    "the offset window now follows the part as P lifts for delta > 0 "
-    "(formulations/offset_response.md item 5), which the optimiser's NLP does not model: "
-    "on 6 of these 30 parts the sampler's best window at k = 6 is wider (measured: parts 2, "
-    "10, 11, 13, 15, 29; e.g. part 11: 4.2 against 13.99 mm)"))
+    "the offset window follows the part as P lifts for delta > 0 (formulations/"
+    "offset_response.md item 5); the optimiser's NLP models the stall rule and the "
+    "certified polish only searches near its optimum: on 2 of these 30 parts the sampler's "
+    "best window at k = 6 is wider (measured, capped at 3 mm: part 15: 2.44 against >= 3, "
+    "part 29: 1.525 against >= 3)"))
 def test_random_parts_window_at_least_the_sampler_at_k6(random_race):
     """The optimised window >= the best sampled at k = 6 (to 0.02 mm: two window lattice
     steps)."""
