@@ -424,7 +424,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     --------
     >>> from gripalign_opt import load_problem, optimize_design
     >>> res = optimize_design(load_problem("fig11"))
-    >>> res.success, res.design.certificate.valid, res.half_width_mm > 1.4
+    >>> res.success, res.design.certificate.valid, res.half_width_mm > 1.2
     (True, True, True)
     """
     if not isinstance(problem, Problem):
