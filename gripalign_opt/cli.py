@@ -267,10 +267,13 @@ def _cmd_design(args: argparse.Namespace) -> int:
         return 1
     print(f"part {problem.name}: optimised design ({st.time_s:.2f} s: NLP {st.nlp_s:.2f} s over "
           f"{st.starts} starts, {st.nlp_iterations} IPOPT iterations; closure LP "
-          f"{st.lp_s:.2f} s; certificate {st.certify_s:.2f} s)")
+          f"{st.lp_s:.2f} s; certificate {st.certify_s:.2f} s; certified polish "
+          f"{st.polish_s:.2f} s, +{st.polish_gain_mm:.3f} mm)")
     _print_design(res.design)
     if res.limiting:
-        print(f"  limited by: {', '.join(res.limiting)}")
+        # the NLP's rows; the polish may have moved the design off them
+        at = "at the NLP's optimum" if st.polish_rounds else ""
+        print(f"  limited by{' ' + at if at else ''}: {', '.join(res.limiting)}")
     if sres is not None:
         if sres.best is None:
             print(f"sampler k = {args.k}: {sres.message}")
