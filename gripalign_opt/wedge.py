@@ -64,6 +64,9 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
     """(F_lo, F_hi) of the push ``cols[2].x lam_2 + cols[3].x lam_3`` over G lam = b."""
     c = [0.0, 0.0, cols[2][0], cols[3][0], 0.0, 0.0]
     D = [_det3(cols[i], cols[j], cols[k]) for i, j, k in _TRIPLES]
+    # Cramer's numerators: each is det(b, g_m, g_n) for a pair m < n, up to sign, so 15
+    # determinants serve all 20 bases
+    Eb = {(m, n): _det3(b, cols[m], cols[n]) for m, n in combinations(range(6), 2)}
     shape = np.broadcast(*[np.asarray(v) for col in cols for v in col], *b).shape
     lo = np.full(shape, np.inf)
     hi = np.full(shape, -np.inf)
@@ -72,9 +75,9 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
         for (i, j, k), d in zip(_TRIPLES, D):
             # a basis is singular when its determinant vanishes against its columns' size
             ok = np.abs(d) > 1e-12 * (norm[i] * norm[j] * norm[k])
-            li = _det3(b, cols[j], cols[k]) / d
-            lj = _det3(cols[i], b, cols[k]) / d
-            lk = _det3(cols[i], cols[j], b) / d
+            li = Eb[j, k] / d
+            lj = -Eb[i, k] / d
+            lk = Eb[i, j] / d
             big = np.maximum(1.0, np.maximum(np.abs(li), np.maximum(np.abs(lj), np.abs(lk))))
             ok = ok & (li >= -1e-10 * big) & (lj >= -1e-10 * big) & (lk >= -1e-10 * big)
             F = c[i] * li + c[j] * lj + c[k] * lk
