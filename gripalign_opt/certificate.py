@@ -163,7 +163,7 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     acc["s15w"] = (np.full(N, np.nan), np.full(N, np.nan))
     if screen:
         ok = np.ones(N, dtype=bool)
-        for name in _PAIR_CONDITIONS[:-1]:
+        for name in (n for n in _PAIR_CONDITIONS if n != WEDGE):
             ok &= out[name][0] > 0
         todo = np.flatnonzero(ok)
     for a in range(0, todo.size, chunk):

@@ -24,7 +24,7 @@ from .design import Design
 from .geometry import _chord_from, com_position, rotated_vertices, vertex_functions
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
-from .wedge import wedge_slacks_grid
+from .wedge import _det3, wedge_slacks_grid
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
            "DEFAULT_RESOLUTION_DEG", "PATH_STEP_MM"]
@@ -294,7 +294,7 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
         q_all.append(q)
         xs.append(x)
     t = com_position(problem, th.ravel())[:, 0].reshape(M, K)
-    rhs = np.stack([np.zeros_like(t), np.ones_like(t), t], axis=-1)  # minus the weight's wrench
+    rhs = np.stack([np.zeros_like(t), np.ones_like(t), t])  # minus the weight's wrench
     end = np.arange(K)[None, :] >= last[:, None]
     # kinematic failures, whatever the friction
     thn = np.concatenate([th[:, 1:], th[:, -1:]], axis=1)
@@ -311,8 +311,9 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     stall_at = stop.copy()
     for mu in np.unique(mu_t):
         f = [cn + mu * ct for cn, ct in zip(cols_n, cols_t)]
-        W = [np.concatenate([fi, (qi[..., 0] * fi[..., 1] - qi[..., 1] * fi[..., 0])[..., None]],
-                            axis=-1) for fi, qi in zip(f, q_all)]
+        # wrench components first, as wedge._det3 takes them
+        W = [np.stack([fi[..., 0], fi[..., 1], qi[..., 0] * fi[..., 1] - qi[..., 1] * fi[..., 0]])
+             for fi, qi in zip(f, q_all)]
         D = _det3(*W)
         with np.errstate(invalid="ignore", divide="ignore"):
             lam = [_det3(*(W[:i] + [rhs] + W[i + 1:])) / np.where(D == 0, np.nan, D)
@@ -335,12 +336,6 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     left = leave_at < K
     return (np.where(left, leave_at, stall_at),
             np.where(left, leave_who, np.where(stall_at < K, 3, -1)))
-
-
-def _det3(c1: np.ndarray, c2: np.ndarray, c3: np.ndarray) -> np.ndarray:
-    return (c1[..., 0] * (c2[..., 1] * c3[..., 2] - c3[..., 1] * c2[..., 2])
-            - c2[..., 0] * (c1[..., 1] * c3[..., 2] - c3[..., 1] * c1[..., 2])
-            + c3[..., 0] * (c1[..., 1] * c2[..., 2] - c2[..., 1] * c1[..., 2]))
 
 
 def _path_s(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -406,7 +401,6 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     top = problem.theta_d + problem.orientation_tolerance
     dD = np.where(fB, dAp, dA)
     catch = lv_mate & (thF2[rows, ki] <= top)
-    kc = k1
     code = np.full(M, _CODE[ALIGNED])
     final = thF[rows, last]
     at = np.full(M, K)                        # path index where the motion ends
@@ -426,8 +420,8 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     c = np.flatnonzero(catch)
     if c.size:
         # path 2: F, the other driving tip D' and F2, from where the jaw-mate left
-        idx = np.minimum(kc[c, None] + k, K - 1)
-        ok2 = ok[c][np.arange(c.size)[:, None], idx] & (kc[c, None] + k < K)
+        idx = np.minimum(k1[c, None] + k, K - 1)
+        ok2 = ok[c][np.arange(c.size)[:, None], idx] & (k1[c, None] + k < K)
         s2 = s[c][np.arange(c.size)[:, None], idx]
         th2 = thF2[c][np.arange(c.size)[:, None], idx]
         fBc = fB[c]
@@ -440,7 +434,7 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
         r2 = np.arange(c.size)
         code[c] = np.where(why2 < 0, _CODE[ALIGNED],
                            np.where(why2 == 3, _CODE["jammed early"], other_code[c]))
-        at[c] = np.where(why2 < 0, K, kc[c] + kk2)
+        at[c] = np.where(why2 < 0, K, k1[c] + kk2)
         final[c] = th2[r2, np.minimum(kk2, l2)]
     tol = problem.orientation_tolerance
     stalled = code == _CODE["jammed early"]

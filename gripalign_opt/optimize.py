@@ -11,9 +11,11 @@
 3. **LP** (:class:`lp.PositionClosureLP`, Clarabel): keeping the other heights, move B and
    B' within the ranges where the NLP's rows still hold at the half-width found (less
    ``window_slack_mm``) so as to maximise the form-closure margin.
-4. **Judge.**  ``certify`` the results of the best eight NLP solutions, keep the best
+4. **Judge.**  ``certify`` the results of the best four NLP solutions, keep the best
    certified; if all fail (grid or smoothing error), refine the NLP (finer grid, larger
    margin) from them and solve again; a design that fails is never returned.
+5. **Polish** (:func:`_polish`).  A pattern search on the four heights judged by the
+   certificate alone, whose offset rule for delta > 0 the NLP does not model.
 """
 
 from __future__ import annotations
