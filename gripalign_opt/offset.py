@@ -23,8 +23,8 @@ from .closure import form_closure_minors
 from .design import Design
 from .geometry import _chord_from, com_position, rotated_vertices, vertex_functions
 from .problem import Problem
-from .toppling import pushing_slack, toppling_slacks_grid
-from .wedge import _det3, wedge_slacks_grid
+from .toppling import _toppling_slacks_on, pushing_slack
+from .wedge import _a_chords, _det3, _jams
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
            "DEFAULT_RESOLUTION_DEG", "PATH_STEP_MM"]
@@ -157,16 +157,18 @@ def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray
     t = com_position(problem, theta)[:, 0]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
-        tr = toppling_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction, table=table,
-                                  prune=prune)
+        chords = _a_chords(problem, theta, dA[a:b])
+        tr = _toppling_slacks_on(problem, theta, dA[a:b], dAp[a:b], friction, chords[0],
+                                 table=table, prune=prune)
         sAp = Vn[None, :] - dAp[a:b, None]                         # A' stays on e_n
         # theta_T (COM above A') and the worst-case theta_E = theta_C (COM above P;
         # mu_s = 0 is in every friction box): past either the part falls away from A
         sF = t[None, :] - np.maximum(0.0, dAp[a:b, None] / np.tan(problem.omega + theta)[None, :])
         # (15w): a sticking equilibrium of A, A', P at the jaw force stalls the jaws
-        sW = wedge_slacks_grid(problem, theta, dA[a:b], dAp[a:b], friction)
+        jam = _jams(problem, theta, dA[a:b], dAp[a:b], friction, None, chords)
         # (16) first: a tip above the part also fails (15), for want of a contact edge
-        fails = np.stack([_first(v <= 0) for v in (tr["s16"], tr["s15"], sAp, sF, sW)])
+        fails = np.stack([_first(v <= 0) for v in (tr["s16"], tr["s15"], sAp, sF)]
+                         + [_first(jam)])
         kf[a:b] = fails.min(axis=0)
         why[a:b] = _TOPPLE_CODES[fails.argmin(axis=0)]
     return push_bad, kf, why

@@ -799,15 +799,26 @@ def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     (then each query evaluates all lines, or each distinct d_A' is evaluated once when few
     serve many pairs).
     """
+    # the edge under A depends on its height only: one chord per distinct height
+    uh, inv = np.unique(d_A, return_inverse=True)
+    e = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, theta.size))
+                   ).edge_right[inv.reshape(-1)]
+    return _toppling_slacks_on(problem, theta, d_A, d_A_prime, friction, e, table=table,
+                               prune=prune)
+
+
+def _toppling_slacks_on(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
+                        d_A_prime: np.ndarray, friction: np.ndarray | None, edge: np.ndarray,
+                        *, table: bool | None = None, prune: bool | None = None
+                        ) -> dict[str, np.ndarray]:
+    """:func:`toppling_slacks_grid` given the edge under A, ``edge`` (N, T) (a caller that
+    has the chords already need not compute them twice)."""
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     N, T = d_A.size, theta.size
     it = np.tile(np.arange(T), N)
     h = np.repeat(d_A, T)
     hp = np.repeat(d_A_prime, T)
-    # the edge under A depends on its height only: one chord per distinct height
-    uh, inv = np.unique(d_A, return_inverse=True)
-    e = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, T))
-                   ).edge_right[inv.reshape(-1)].reshape(-1)
+    e = np.asarray(edge).reshape(-1)
     tab = _cached_table(problem, theta, fr,
                         build=N >= _TABLE_MIN_PAIRS if table is None else table)
     if tab is None:  # a few pairs: building the table would cost more than it saves

@@ -33,7 +33,7 @@ import numpy as np
 from .geometry import _theta, chord_grid, com_position
 from .problem import Problem
 
-__all__ = ["wedge_push_range", "wedge_slacks_grid", "wedge_friction"]
+__all__ = ["wedge_push_range", "wedge_slacks_grid", "wedge_jams_grid", "wedge_friction"]
 
 _TRIPLES = tuple(combinations(range(6), 3))
 _QUADS = tuple(combinations(range(6), 4))
@@ -101,6 +101,58 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+def _jam_from_columns(cols, b, F: float) -> tuple[np.ndarray, np.ndarray]:
+    """Whether a sticking equilibrium at push ``F`` exists, by Fourier-Motzkin (the sign
+    of the (15w) slack without its value; formulations/toppling_conditions.md).
+
+    P's two generators are eliminated by the force rows (``mu_s > 0``), A' moves on the
+    segment of its cone that pushes ``F`` (both A' generators push right), and one A
+    generator by the torque row: two variables, six inequalities, eliminated in turn.
+    Returns ``(jam, decided)``; where ``decided`` is False (``mu_s = 0``, an A' generator
+    that does not push right, A's generators both through P) the caller asks
+    :func:`_range_from_columns`.
+    """
+    (a0x, a0z, a0t), (a1x, a1z, a1t), (p2x, p2z, p2t), (p3x, p3z, p3t), _, (mu, _, _) = cols
+    shape = np.broadcast(a0x, a1x, p2x, p3x, mu, b[2]).shape
+    swap = np.abs(a1t) >= np.abs(a0t)       # eliminate the A generator with more torque
+    ex, ez, et = (np.where(swap, u, v) for u, v in ((a1x, a0x), (a1z, a0z), (a1t, a0t)))
+    kx, kz, kt = (np.where(swap, v, u) for u, v in ((a1x, a0x), (a1z, a0z), (a1t, a0t)))
+    decided = (mu > 0) & (p2x > 0) & (p3x > 0) & (et != 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # A' on its push-F segment: lam_2 = F s / p2x, lam_3 = F (1 - s) / p3x, s in [0, 1]
+        z0, z1 = F * p3z / p3x, F * (p2z / p2x - p3z / p3x)
+        T0, T1 = F * p3t / p3x, F * (p2t / p2x - p3t / p3x)
+        sg, ae = np.sign(et), np.abs(et)
+        # ae * lam_e = E (the torque row solved for the eliminated generator), E >= 0
+        Ea, Eb, Ec = -sg * kt, -sg * T1, sg * (b[2] - T0)
+        Qa, Qb, Qc = (mu * (-ae * kz - ez * Ea), mu * (-ae * z1 - ez * Eb),
+                      mu * (ae * (1.0 - z0) - ez * Ec))          # ae * mu_s * P normal
+        Xa, Xb, Xc = ae * kx + ex * Ea, ex * Eb, ae * F + ex * Ec  # ae * P tangential
+        one, zero = np.ones(shape), np.zeros(shape)
+        # rows alpha k + beta s + gamma >= 0 with k the kept A generator
+        rows = [(one, zero, zero), (Ea, Eb, Ec), (Qa + Xa, Qb + Xb, Qc + Xc),
+                (Qa - Xa, Qb - Xb, Qc - Xc)]
+        s_rows = [(one, zero), (-one, one)]                     # 0 <= s <= 1
+        for a_, b_, c_ in rows[1:]:
+            flat = a_ == 0
+            s_rows.append((np.where(flat, b_, 0.0), np.where(flat, c_, 1.0)))
+        for (ai, bi, ci), (aj, bj, cj) in combinations(rows, 2):
+            opp = ai * aj < 0
+            wi, wj = np.abs(aj), np.abs(ai)
+            s_rows.append((np.where(opp, wi * bi + wj * bj, 0.0),
+                           np.where(opp, wi * ci + wj * cj, 1.0)))
+        lo = np.zeros(shape)
+        hi = np.ones(shape)
+        flat_ok = np.ones(shape, dtype=bool)
+        for b_, c_ in s_rows:
+            r = -c_ / b_
+            lo = np.where(b_ > 0, np.maximum(lo, r), lo)
+            hi = np.where(b_ < 0, np.minimum(hi, r), hi)
+            flat_ok &= (b_ != 0) | (c_ >= 0)
+        jam = flat_ok & (lo <= hi)
+    return jam & decided, decided
+
+
 def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.ndarray:
     """The friction values that decide (15w) for a set of values: its maximal rows.
 
@@ -117,20 +169,26 @@ def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.n
     return fr[keep]
 
 
-def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: np.ndarray):
-    """Contacts on the grid for N pairs: A's edge (N, T), points and normals, COM x (T,)."""
-    T = theta.size
+def _a_chords(problem: Problem, theta: np.ndarray, d_A: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """A's edge and contact x on the grid (N, T): one chord per distinct height."""
     uh, inv = np.unique(d_A, return_inverse=True)
-    ch = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, T)))
+    ch = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, theta.size)))
     inv = inv.reshape(-1)
-    e = ch.edge_right[inv]
-    xA = ch.x_right[inv]
+    return ch.edge_right[inv], ch.x_right[inv]
+
+
+def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: np.ndarray,
+              chords: tuple[np.ndarray, np.ndarray] | None = None):
+    """Contacts on the grid for N pairs: A's edge (N, T), points and normals, COM x (T,).
+    ``chords``: A's ``(edge, x)`` when the caller has them (:func:`_a_chords`)."""
+    e, xA = _a_chords(problem, theta, d_A) if chords is None else chords
     xi = theta[None, :] + problem.psi[np.maximum(e, 0)]
     nA = (-np.sin(xi), np.cos(xi))                   # inward normal of a ccw polygon's edge
     qA = (xA, np.broadcast_to(d_A[:, None], e.shape))
     phi = problem.omega + theta[None, :]             # direction of P -> v_n
     hp = d_A_prime[:, None]
-    qAp = (hp * np.cos(phi) / np.sin(phi), np.broadcast_to(hp, (d_A_prime.size, T)))
+    qAp = (hp * np.cos(phi) / np.sin(phi), np.broadcast_to(hp, (d_A_prime.size, theta.size)))
     nAp = (np.sin(phi), -np.cos(phi))                # inward normal of e_n (v_n -> P)
     t = com_position(problem, theta)[:, 0]
     return e, qA, nA, qAp, nAp, t
@@ -195,4 +253,46 @@ def wedge_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
             with np.errstate(invalid="ignore"):
                 s = np.maximum(lo - F, F - hi)
             out[a:b] = np.minimum(out[a:b], s)
+    return out
+
+
+def wedge_jams_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
+                    d_A_prime: np.ndarray, friction: np.ndarray | None = None, *,
+                    push_weights: float | None = None) -> np.ndarray:
+    """Where condition (15w) fails, for N pairs on a grid: bool (N, T).
+
+    True where a sticking equilibrium of A, A', P holds the push ``F``: exactly where
+    :func:`wedge_slacks_grid` is ``<= 0``, without the slack's value (the offset
+    response needs only the first such angle).  Fourier-Motzkin on two variables instead
+    of the 20 bases and 15 circuits (formulations/toppling_conditions.md).  Same
+    arguments as :func:`wedge_slacks_grid`.
+    """
+    return _jams(problem, _theta(theta), d_A, d_A_prime, friction, push_weights)
+
+
+def _jams(problem: Problem, th: np.ndarray, d_A, d_A_prime, friction, push_weights,
+          chords: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """:func:`wedge_jams_grid`; ``chords``: A's (edge, x) (N, T) when the caller has them."""
+    F = problem.jaw_force_weights if push_weights is None else float(push_weights)
+    dA = np.asarray(d_A, dtype=float).reshape(-1)
+    dAp = np.asarray(d_A_prime, dtype=float).reshape(-1)
+    N, T = dA.size, th.size
+    out = np.zeros((N, T), dtype=bool)
+    step = max(1, _BLOCK // max(T, 1))
+    for ms, mt in wedge_friction(problem, friction):
+        for a in range(0, N, step):
+            b = min(N, a + step)
+            ch = None if chords is None else (chords[0][a:b], chords[1][a:b])
+            e, qA, nA, qAp, nAp, t = _geometry(problem, th, dA[a:b], dAp[a:b], ch)
+            cols = _columns(qA, nA, qAp, nAp, float(ms), float(mt), problem.char_length)
+            rhs = (0.0, 1.0, t[None, :] / problem.char_length)
+            jam, decided = _jam_from_columns(cols, rhs, F)
+            if not decided.all():  # the few states Fourier-Motzkin leaves: the closed form
+                m = ~decided
+                sub = [tuple(np.broadcast_to(v, m.shape)[m] for v in col) for col in cols]
+                lo, hi = _range_from_columns(sub, tuple(np.broadcast_to(v, m.shape)[m]
+                                                        for v in rhs))
+                with np.errstate(invalid="ignore"):
+                    jam[m] = np.maximum(lo - F, F - hi) <= 0
+            out[a:b] |= jam & (e >= 0)
     return out

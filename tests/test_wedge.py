@@ -12,7 +12,9 @@ from gripalign_opt.errors import GripAlignError
 from gripalign_opt.geometry import chord
 from gripalign_opt.problem import Problem
 from gripalign_opt.sim.validate import wedge_equilibrium
-from gripalign_opt.wedge import wedge_friction, wedge_push_range, wedge_slacks_grid
+from gripalign_opt.offset import _response_theta
+from gripalign_opt.wedge import (wedge_friction, wedge_jams_grid, wedge_push_range,
+                                wedge_slacks_grid)
 
 WEDGE_DESIGN = Path(__file__).parent / "data" / "sim_wedge_design.json"
 
@@ -55,6 +57,48 @@ def test_closed_form_equals_lp_on_random_states():
     # both verdicts are well represented, so the comparison can tell them apart
     assert wedged >= 30 and free >= 30 and wedged + free >= 290
 
+
+
+def test_fourier_motzkin_verdict_equals_lp_on_random_states():
+    """The sign-only test (the offset response's) against scipy's LP, state by state."""
+    rng = np.random.default_rng(12)
+    agree = wedged = free = 0
+    for p, d, th, ms, mt, F in _states(rng, 300):
+        h = d.heights
+        lo, hi = wedge_push_range(p, math.radians(th), h["d_A"], h["d_A_prime"], ms, mt)
+        if min(abs(F - float(lo[0, 0])), abs(F - float(hi[0, 0]))) < 1e-6 * F:
+            continue  # on the boundary the LP's tolerance decides
+        jam = wedge_jams_grid(p, np.array([math.radians(th)]), np.array([h["d_A"]]),
+                              np.array([h["d_A_prime"]]), np.array([[ms, mt]]),
+                              push_weights=F)[0, 0]
+        lp = wedge_equilibrium(p, d, th, ms, mt, push_weights=F)
+        agree += bool(jam) == lp
+        wedged += lp
+        free += not lp
+    assert agree == wedged + free
+    assert wedged >= 30 and free >= 30 and wedged + free >= 290
+
+
+@pytest.mark.parametrize("friction", [None, [[0.0, 0.2]], [[0.3, 3.0]]],
+                         ids=["box", "mu_s=0", "A' cone past vertical"])
+def test_fourier_motzkin_verdict_equals_closed_form_on_grids(friction):
+    """On whole grids of random pairs of random parts: jam exactly where the closed form's
+    slack is <= 0; mu_s = 0 and a wide A' cone send states to the closed-form fallback."""
+    rng = np.random.default_rng(13)
+    states = jams = 0
+    for _ in range(12):
+        p = random_problem(rng)
+        th = _response_theta(p, 0.25)
+        top = float(p.vertices[:, 1].max())
+        dA, dAp = rng.uniform(0, top, 40), rng.uniform(0, 0.6 * top, 40)
+        fr = None if friction is None else np.array(friction)
+        for F in (0.3, 10.0, 100.0):
+            ref = wedge_slacks_grid(p, th, dA, dAp, fr, push_weights=F) <= 0
+            got = wedge_jams_grid(p, th, dA, dAp, fr, push_weights=F)
+            assert np.array_equal(got, ref)
+            states += ref.size
+            jams += int(ref.sum())
+    assert jams > 0.01 * states and jams < 0.99 * states   # both verdicts occur
 
 def test_corner_is_the_worst_friction_value():
     """Brute force over the 5 x 5 friction grid: no value wedges where the corner does not."""
