@@ -268,8 +268,11 @@ def _cmd_design(args: argparse.Namespace) -> int:
     print(f"part {problem.name}: optimised design ({st.time_s:.2f} s: NLP {st.nlp_s:.2f} s over "
           f"{st.starts} starts, {st.nlp_iterations} IPOPT iterations; closure LP "
           f"{st.lp_s:.2f} s; certificate {st.certify_s:.2f} s; certified polish "
-          f"{st.polish_s:.2f} s, +{st.polish_gain_mm:.3f} mm)")
+          f"{st.polish_s:.2f} s, +{st.polish_gain_mm:.3f} mm; second start {st.seed_s:.2f} s)")
     _print_design(res.design)
+    if st.start != "NLP":
+        print(f"  start: the best design of the {st.start.replace('k=', 'at k = ')}, "
+              "polished (it beat the NLP's start)")
     if res.limiting:
         # the NLP's rows; the polish may have moved the design off them
         at = "at the NLP's optimum" if st.polish_rounds else ""

@@ -63,6 +63,8 @@ class OptimizeStats:
     polish_s: float = 0.0
     polish_rounds: int = 0
     polish_gain_mm: float = 0.0
+    seed_s: float = 0.0
+    start: str = "NLP"
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -339,8 +341,9 @@ def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br
 POLISH_STEPS_MM = (0.2, 0.1, 0.05)
 
 
-def _polish(problem: Problem, design: Design, *, steps: tuple[float, ...] = POLISH_STEPS_MM,
-            max_rounds: int = 3) -> tuple[Design, int]:
+def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | None = None,
+            steps: tuple[float, ...] = POLISH_STEPS_MM, max_rounds: int = 3
+            ) -> tuple[Design, int]:
     """Improve a certified design by a pattern search on its four heights, judged by the
     exact certificate (window half-width, then ``margin_mm``, then ``closure_margin``).
 
@@ -351,10 +354,12 @@ def _polish(problem: Problem, design: Design, *, steps: tuple[float, ...] = POLI
     round is judged in one batch, and only an improvement is kept.  The windows of a
     round are scanned only a little beyond the best half-width (enough to rank them); the
     design returned is certified in full.  Returns it and the number of improving rounds.
+    ``window``: the start's window (mm) when its certificate has none (a capped scan).
     """
     best, c0 = design, design.certificate
-    best_key = (c0.half_width_mm, c0.margin_mm, c0.closure_margin)
-    lo, hi = c0.offset_window_mm
+    lo, hi = c0.offset_window_mm if window is None else window
+    best_key = (max(0.0, min(-lo, hi)), c0.margin_mm, c0.closure_margin)
+    hw0 = best_key[0]
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
     for h in steps:
@@ -389,14 +394,44 @@ def _polish(problem: Problem, design: Design, *, steps: tuple[float, ...] = POLI
         return design, 0
     c = certify(problem, best)
     # the full certificate is the claim; keep the start if it is not better after all
-    if not (c.valid and c.half_width_mm > c0.half_width_mm):
+    if not (c.valid and c.half_width_mm > hw0):
         return design, 0
     return best.with_certificate(c), rounds
 
 
+#: The sampler at this k gives the polish its second start (:func:`_sampler_seed`).
+SEED_K = 3
+
+
+def _sampler_seed(problem: Problem, k: int, cap_mm: float
+                  ) -> tuple[Design, tuple[float, float]] | None:
+    """The best design of the sampler at a small k, as a start for the polish.
+
+    The NLP models the stall rule, so its optimum can sit in another basin of the
+    certificate's window than the best sampled designs (formulations/robust_design.md,
+    "Second start").  Sampled solutions are ranked by windows scanned to ``cap_mm`` (mm);
+    returns the best with its capped window, or None when the sampler finds none.
+    """
+    from .sampler import sample_designs
+
+    res = sample_designs(problem, k, rank=False, progress=False)
+    if not res.success:
+        return None
+    ds = list(res.designs)
+    wl, wh = window_batch(problem, ds, max_mm=cap_mm,
+                          closure_ok=np.ones(len(ds), dtype=bool))
+    key = [(min(-a, b), d.certificate.margin_mm, d.certificate.closure_margin)
+           for a, b, d in zip(wl, wh, ds)]
+    j = max(range(len(ds)), key=lambda i: key[i])
+    if key[j][0] <= 0:
+        return None
+    return ds[j], (float(wl[j]), float(wh[j]))
+
+
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
                     window_slack_mm: float = 0.005, max_refine: int = 2,
-                    keep_candidates: bool = False, polish: bool = True) -> OptimizeResult:
+                    keep_candidates: bool = False, polish: bool = True,
+                    seed_k: int | None = SEED_K) -> OptimizeResult:
     """The robustness-maximising jaw design (widest certified offset window).
 
     Parameters
@@ -416,6 +451,10 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         Finish with a pattern search on the four heights judged by the exact certificate
         (:func:`_polish`; steps ``POLISH_STEPS_MM``): the NLP models the stall rule, the
         certificate the continuation past the first contact for delta > 0.
+    seed_k : int or None
+        With ``polish``, also polish the best design of the sampler at this k (a second
+        start, :func:`_sampler_seed`) and return the better of the two; None: the NLP's
+        start only.  ``stats.start`` says which start the returned design came from.
 
     Returns
     -------
@@ -435,6 +474,9 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         raise GripAlignError(f"n_theta: must be an integer >= 9, got {n_theta!r}")
     if not margin_mm > 0:
         raise GripAlignError(f"margin_mm: must be > 0, got {margin_mm!r}")
+    if seed_k is not None and (isinstance(seed_k, bool) or not isinstance(seed_k, int)
+                               or seed_k < 1):
+        raise GripAlignError(f"seed_k: must be None or an integer >= 1, got {seed_k!r}")
     t_start = time.perf_counter()
     timers = {"build": 0.0, "nlp": 0.0, "lp": 0.0, "certify": 0.0}
     statuses: list[str] = []
@@ -606,10 +648,29 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         candidates.append(polished)
         best = (best[0], polished, best[2], best[3])
     t_polish = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    start = "NLP"
+    if polish and seed_k is not None:
+        c = polished.certificate
+        seed = _sampler_seed(problem, seed_k, c.half_width_mm + 4 * max(POLISH_STEPS_MM) + 0.5)
+        if seed is not None:
+            sp, r2 = _polish(problem, seed[0], window=seed[1])
+            if sp is seed[0]:     # not improved: its window was scanned capped only
+                sp = sp.with_certificate(certify(problem, sp))
+            cs = sp.certificate
+            if cs.valid and (cs.half_width_mm, cs.margin_mm, cs.closure_margin) > \
+                    (c.half_width_mm, c.margin_mm, c.closure_margin):
+                candidates.append(sp)
+                hw0 = min(-seed[1][0], seed[1][1])
+                polished, rounds, start = sp, r2, f"sampler k={seed_k}"
+                best = (best[0], sp, best[2], best[3])
+    t_seed = time.perf_counter() - t0
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
                        tuple(statuses), lp_status, refine, nt, COPIES.size, mg,
-                       t_polish, rounds, polished.certificate.half_width_mm - hw0)
-    lim = nlp.binding(best[2].heights, best[2].s, best[3])
+                       t_polish, rounds, polished.certificate.half_width_mm - hw0,
+                       t_seed, start)
+    # the NLP's binding rows describe the NLP's optimum, not a design from the sampler's start
+    lim = nlp.binding(best[2].heights, best[2].s, best[3]) if start == "NLP" else ()
     return OptimizeResult(True, "optimal", "", best[1], best[2].s, st,
                           tuple(candidates) if keep_candidates else (), best[3], best[2], lim)

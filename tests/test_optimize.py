@@ -204,6 +204,9 @@ def test_bad_input_is_a_one_line_error(fig11):
         optimize_design(fig11, n_theta=3)
     with pytest.raises(GripAlignError, match="margin_mm"):
         optimize_design(fig11, margin_mm=0)
+    for bad in (0, 2.5, True):
+        with pytest.raises(GripAlignError, match="seed_k"):
+            optimize_design(fig11, seed_k=bad)
 
 
 def test_pareto_front_is_certified_and_non_dominated(fig11, opt11):
@@ -281,12 +284,6 @@ def test_random_parts_optimiser_finds_a_design_whenever_the_sampler_does(random_
 
 
 @pytest.mark.xdist_group("random_race")
-@pytest.mark.xfail(strict=True, reason=(
-    "the offset window follows the part as P lifts for delta > 0 (formulations/"
-    "offset_response.md item 5); the optimiser's NLP models the stall rule and the "
-    "certified polish only searches near its optimum: on 2 of these 30 parts the sampler's "
-    "best window at k = 6 is wider (measured, capped at 3 mm: part 15: 2.44 against >= 3, "
-    "part 29: 1.525 against >= 3)"))
 def test_random_parts_window_at_least_the_sampler_at_k6(random_race):
     """The optimised window >= the best sampled at k = 6 (to 0.02 mm: two window lattice
     steps)."""
