@@ -629,7 +629,7 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     r_cold = optimize_design(p_cold)
     t_cold = time.perf_counter() - t0
     warm = []
-    for _ in range(2 if quick else 3):
+    for _ in range(1 if quick else 3):
         t0 = time.perf_counter()
         r_warm = optimize_design(p_cold)
         warm.append(time.perf_counter() - t0)
@@ -639,7 +639,8 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     say(f"  optimiser: half-width {hw:.3f} mm, window {r_cold.offset_window_mm}; first call "
         f"{t_cold:.2f} s (builds the NLP for the part, {r_cold.stats.build_s:.2f} s of it), "
         f"repeat calls best of {len(warm)} {t_opt:.2f} s (NLP {st.nlp_s:.2f} s, closure LP "
-        f"{st.lp_s:.2f} s, certificate {st.certify_s:.2f} s; {st.starts} starts)")
+        f"{st.lp_s:.2f} s, certificate {st.certify_s:.2f} s, polish {st.polish_s:.2f} s, "
+        f"second start {st.seed_s:.2f} s; {st.starts} starts; returned: {st.start}'s)")
     rows_o = []
     equal = None
     for r in scaling:

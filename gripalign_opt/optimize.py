@@ -351,15 +351,25 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     first fixturing contact for delta > 0 (formulations/offset_response.md), which can cut
     one end of the window.  So the candidates are the window's centring shift (all four
     heights moved by its midpoint) and +-step along each height; every candidate of a
-    round is judged in one batch, and only an improvement is kept.  The windows of a
-    round are scanned only a little beyond the best half-width (enough to rank them); the
+    round is judged in one batch, and only an improvement is kept (:func:`_search`).  The
     design returned is certified in full.  Returns it and the number of improving rounds.
     ``window``: the start's window (mm) when its certificate has none (a capped scan).
     """
+    w = design.certificate.offset_window_mm if window is None else window
+    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds)
+    return _certified(problem, design, best, rounds, max(0.0, min(-w[0], w[1])))
+
+
+def _search(problem: Problem, design: Design, window: tuple[float, float],
+            steps: tuple[float, ...], max_rounds: int
+            ) -> tuple[Design, int, float, tuple[float, float]]:
+    """The polish's pattern search from a valid design with the given window (mm).
+    The windows of a round are scanned only a little beyond the best half-width (enough
+    to rank them).  Returns the best design (certified without a window), the number of
+    improving rounds, its half-width and window as scanned (mm)."""
     best, c0 = design, design.certificate
-    lo, hi = c0.offset_window_mm if window is None else window
+    lo, hi = window
     best_key = (max(0.0, min(-lo, hi)), c0.margin_mm, c0.closure_margin)
-    hw0 = best_key[0]
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
     for h in steps:
@@ -381,26 +391,36 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
                   and offset_response(problem, d, -edge).aligned]
             if not ok:
                 break
-            cap = best_key[0] + 4 * max(steps) + 0.5
+            cap = best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5
             wl, wh = window_batch(problem, [d for d, _ in ok], max_mm=cap)
             keys = [(min(-a, b), c.margin_mm, c.closure_margin) for a, b, (_, c) in zip(wl, wh, ok)]
             j = max(range(len(ok)), key=lambda i: keys[i])
             if not keys[j][0] > best_key[0] + 1e-9:
                 break
-            best, best_key, (lo, hi) = ok[j][0], keys[j], (float(wl[j]), float(wh[j]))
+            best, best_key, (lo, hi) = ok[j][0].with_certificate(ok[j][1]), keys[j], \
+                (float(wl[j]), float(wh[j]))
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1
-    if best is design:
-        return design, 0
+    return best, rounds, best_key[0], (lo, hi)
+
+
+def _certified(problem: Problem, start: Design, best: Design, rounds: int, hw0: float
+               ) -> tuple[Design, int]:
+    """``best`` certified in full if it beats the start's half-width ``hw0`` (mm), else the
+    start: the full certificate is the claim."""
+    if best is start:
+        return start, 0
     c = certify(problem, best)
-    # the full certificate is the claim; keep the start if it is not better after all
     if not (c.valid and c.half_width_mm > hw0):
-        return design, 0
+        return start, 0
     return best.with_certificate(c), rounds
 
 
 #: The sampler at this k gives the polish its second start (:func:`_sampler_seed`).
 SEED_K = 3
+#: The second start gets the polish's last step only if its coarse steps reach this
+#: fraction of the NLP design's half-width.
+SEED_PROMISE = 0.75
 
 
 def _sampler_seed(problem: Problem, k: int, cap_mm: float
@@ -654,16 +674,21 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         c = polished.certificate
         seed = _sampler_seed(problem, seed_k, c.half_width_mm + 4 * max(POLISH_STEPS_MM) + 0.5)
         if seed is not None:
-            sp, r2 = _polish(problem, seed[0], window=seed[1])
-            if sp is seed[0]:     # not improved: its window was scanned capped only
-                sp = sp.with_certificate(certify(problem, sp))
-            cs = sp.certificate
-            if cs.valid and (cs.half_width_mm, cs.margin_mm, cs.closure_margin) > \
-                    (c.half_width_mm, c.margin_mm, c.closure_margin):
-                candidates.append(sp)
-                hw0 = min(-seed[1][0], seed[1][1])
-                polished, rounds, start = sp, r2, f"sampler k={seed_k}"
-                best = (best[0], sp, best[2], best[3])
+            # the coarse steps first; the last step and the full certificate only for a
+            # start that comes near the NLP's design (they cost the most)
+            sp, r2, hw2, w2 = _search(problem, seed[0], seed[1], POLISH_STEPS_MM[:-1], 3)
+            if hw2 >= SEED_PROMISE * c.half_width_mm:
+                sp, r3, hw2, _ = _search(problem, sp, w2, POLISH_STEPS_MM[-1:], 3)
+                r2 += r3
+            if hw2 > c.half_width_mm:
+                cs = certify(problem, sp)
+                if cs.valid and (cs.half_width_mm, cs.margin_mm, cs.closure_margin) > \
+                        (c.half_width_mm, c.margin_mm, c.closure_margin):
+                    sp = sp.with_certificate(cs)
+                    candidates.append(sp)
+                    hw0 = min(-seed[1][0], seed[1][1])
+                    polished, rounds, start = sp, r2, f"sampler k={seed_k}"
+                    best = (best[0], sp, best[2], best[3])
     t_seed = time.perf_counter() - t0
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
