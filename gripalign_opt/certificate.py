@@ -349,23 +349,53 @@ class _Verdicts:
     once per distinct pair / tip (``inv_*`` maps a design to them); a :class:`Certificate`
     is built only when asked for (:meth:`certificate`), so judging a million designs needs
     a few arrays, not a million objects.  ``valid``, ``margin_mm``, ``closure_margin``
-    (N,) are the certificate fields; ``window`` (lo, hi) is set by :meth:`add_windows`.
+    (N,) are the certificate fields; ``window`` (lo, hi) is set by :meth:`add_windows`;
+    :meth:`add_half_widths` sets only the half-widths (what ranking needs), and then a
+    certificate's window is found when the certificate is built (:meth:`fill_windows`).
     """
 
     def __init__(self, problem: Problem, resolution_deg: float, **arrays: Any):
         self.problem, self.resolution_deg = problem, resolution_deg
         self.__dict__.update(arrays)
         self.window: tuple[np.ndarray, np.ndarray] | None = None
+        self.half: np.ndarray | None = None
+        self._friction: np.ndarray | None = None
+        self._windows: dict[int, tuple[float, float]] = {}
 
     def __len__(self) -> int:
         return self.valid.size
 
     def half_width(self) -> np.ndarray:
-        """``max(0, min(-lo, hi))`` per design (mm); NaN without windows."""
+        """``max(0, min(-lo, hi))`` per design (mm); NaN without windows or half-widths."""
         if self.window is None:
-            return np.full(len(self), np.nan)
+            return np.full(len(self), np.nan) if self.half is None else self.half
         lo, hi = self.window
         return np.maximum(0.0, np.minimum(-lo, hi))
+
+    def add_half_widths(self, friction: np.ndarray) -> None:
+        """Window half-widths of the valid designs in one batch (0 for the others)."""
+        from .offset import _half_width_arrays
+
+        hw = np.zeros(len(self))
+        idx = np.flatnonzero(self.valid)
+        if idx.size:
+            hw[idx] = _half_width_arrays(self.problem, self.H[idx], self.O[idx],
+                                         np.ones(idx.size, dtype=bool),
+                                         resolution_deg=self.resolution_deg, friction=friction)
+        self.half, self._friction = hw, friction
+
+    def fill_windows(self, idx: Sequence[int]) -> None:
+        """After :meth:`add_half_widths`: the full windows of designs ``idx``, one batch."""
+        from .offset import _window_arrays
+
+        todo = np.array([i for i in dict.fromkeys(int(i) for i in idx)
+                         if i not in self._windows and self.valid[i]], dtype=int)
+        if self.half is None or not todo.size:
+            return
+        lo, hi = _window_arrays(self.problem, self.H[todo], self.O[todo],
+                                np.ones(todo.size, dtype=bool),
+                                resolution_deg=self.resolution_deg, friction=self._friction)
+        self._windows.update({int(i): (float(a), float(b)) for i, a, b in zip(todo, lo, hi)})
 
     def conditions(self, i: int) -> tuple[Condition, ...]:
         td = self.problem.theta_d
@@ -401,6 +431,9 @@ class _Verdicts:
         win = None
         if self.window is not None:
             win = (float(self.window[0][i]), float(self.window[1][i]))
+        elif self.half is not None:
+            self.fill_windows([i])
+            win = self._windows.get(int(i), (0.0, 0.0))
         return Certificate(bool(self.valid[i]), self.conditions(i), float(self.margin_mm[i]),
                            float(self.closure_margin[i]), win, crit, self.resolution_deg, paper)
 

@@ -338,7 +338,7 @@ def _cmd_sample(args: argparse.Namespace) -> int:
     res = sample_designs(problem, args.k, rank=not args.no_rank,
                          progress=False if args.no_progress else None)
     if args.output:
-        _write_json(args.output, [d.to_dict() for d in res.designs])
+        _write_json(args.output, [d.to_dict() for d in res.designs[:]])
     if args.json:
         print(json.dumps(res.to_dict(), indent=1))
     else:

@@ -650,6 +650,51 @@ class _WindowEngine:
         return out[0], out[1]
 
 
+    def half_widths(self, max_mm: float) -> np.ndarray:
+        """``max(0, min(-lo, hi))`` of :meth:`windows` (mm), the same numbers for less
+        work: both sides are scanned together, and only the side(s) that fail first are
+        bisected (the other end lies beyond that coarse step, so it cannot be nearer)."""
+        N = self.H0.shape[0]
+        jmax = int(max_mm / LATTICE_MM)
+        ok0 = self.aligned(np.arange(N), np.zeros(N, dtype=int))
+        last = np.zeros(N, dtype=int)              # last coarse index aligned on both sides
+        fail_m = np.zeros(N, dtype=int)            # first coarse index where a side fails
+        fail_side = np.zeros((N, 2), dtype=bool)   # (minus, plus) side fails there
+        alive = np.flatnonzero(ok0)
+        m = 1
+        block = max(1, 32 // N)
+        while alive.size and m * _COARSE <= jmax:
+            ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
+            js = np.concatenate([-ms, ms]) * _COARSE
+            al = self.aligned(np.repeat(alive, js.size), np.tile(js, alive.size))
+            al = al.reshape(alive.size, 2, ms.size)
+            both = al.all(axis=1)
+            fb = np.where(both.all(axis=1), ms.size, np.argmin(both, axis=1))
+            last[alive] = np.where(fb > 0, ms[np.maximum(fb - 1, 0)], last[alive])
+            done = np.flatnonzero(fb < ms.size)
+            fail_m[alive[done]] = ms[fb[done]]
+            fail_side[alive[done]] = ~al[done, :, fb[done]]
+            alive = np.delete(alive, done)
+            m = int(ms[-1]) + 1
+        hw = last * _COARSE                        # lattice steps; capped rows keep this
+        failed = np.flatnonzero(fail_m > 0)
+        hw[failed] = np.iinfo(np.int64).max
+        for side, sign in ((0, -1), (1, 1)):
+            rows = failed[fail_side[failed, side]]
+            a, b = (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE
+            todo = np.arange(rows.size)
+            while todo.size:
+                todo = todo[b[todo] - a[todo] > 1]
+                if not todo.size:
+                    break
+                mid = (a[todo] + b[todo]) // 2
+                al = self.aligned(rows[todo], sign * mid)
+                a[todo] = np.where(al, mid, a[todo])
+                b[todo] = np.where(al, b[todo], mid)
+            hw[rows] = np.minimum(hw[rows], a)
+        return np.where(ok0, np.round(hw * LATTICE_MM, 9), 0.0)
+
+
 def _closure_ok(design: Design) -> bool:
     return bool(form_closure_minors(design.wrench()))
 
@@ -683,6 +728,20 @@ def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: 
         return np.zeros(0), np.zeros(0)
     return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr,
                          continuation).windows(max_mm)
+
+
+def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
+                       closure_ok: np.ndarray, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
+                       friction: np.ndarray | None = None, max_mm: float | None = None
+                       ) -> np.ndarray:
+    """Window half-widths (mm) of designs given as arrays: ``max(0, min(-lo, hi))`` of
+    :func:`_window_arrays`, computed without scanning the farther end."""
+    fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
+    if max_mm is None:
+        max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
+    if H0.shape[0] == 0:
+        return np.zeros(0)
+    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(max_mm)
 
 
 def offset_response(problem: Problem, design: Design, delta: float, *,

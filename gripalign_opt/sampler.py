@@ -99,7 +99,7 @@ class SampleResult:
     def to_dict(self) -> dict[str, Any]:
         return {"status": self.status, "success": self.success, "message": self.message,
                 "implementation": self.implementation, "stats": self.stats.to_dict(),
-                "designs": [d.to_dict() for d in self.designs]}
+                "designs": [d.to_dict() for d in self.designs[:]]}
 
 
 @dataclass(frozen=True)
@@ -345,6 +345,7 @@ def _naive(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.
 
 
 _JUDGE_CHUNK = 200_000  # designs per block of the judge: bounds the memory of a run
+_FILL_BLOCK = 512       # designs whose full windows one batch finds when iterating
 
 
 def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray, *,
@@ -363,8 +364,8 @@ def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray
         v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=friction,
                    known=known)
         del P, E, W
-        if window:
-            v.add_windows(friction)
+        if window:  # ranking needs the half-widths; full windows are found on access
+            v.add_half_widths(friction)
         out.append(v)
         if bar:
             bar.update(1)
@@ -392,6 +393,8 @@ class RankedDesigns(Sequence):
     of solutions holds index arrays and the judge's arrays, not millions of objects.
     ``half_width_mm``, ``margin_mm`` and ``closure_margin`` are the ranking figures as
     arrays in rank order (``half_width_mm`` NaN when the run was not ranked by window).
+    A ranked run holds the half-widths only; a design's full window is found when it is
+    accessed (slices and iteration find them in batches).
     """
 
     def __init__(self, problem: Problem, pts: dict[str, _Points], sols: np.ndarray,
@@ -412,7 +415,9 @@ class RankedDesigns(Sequence):
 
     def __getitem__(self, i):
         if isinstance(i, slice):
-            return tuple(self[j] for j in range(*i.indices(len(self))))
+            idx = range(*i.indices(len(self)))
+            self._fill(idx)
+            return tuple(self[j] for j in idx)
         n = len(self)
         i = int(i)
         if i < 0:
@@ -424,6 +429,18 @@ class RankedDesigns(Sequence):
         a, ap, b, bp = (int(v) for v in self._sols[g])
         d = _design(self._problem, self._pts, a, ap, b, bp, self._method)
         return d.with_certificate(self._verdicts[c].certificate(g - int(self._starts[c])))
+
+    def __iter__(self):
+        for a in range(0, len(self), _FILL_BLOCK):
+            yield from self[a:a + _FILL_BLOCK]
+
+    def _fill(self, ranks: Sequence[int]) -> None:
+        """Full offset windows of the designs at these ranks, one batch per block (a
+        ranked run holds only half-widths until a design is accessed)."""
+        g = self._order[np.asarray(list(ranks), dtype=int)]
+        c = np.searchsorted(self._starts, g, side="right") - 1
+        for b in np.unique(c):
+            self._verdicts[b].fill_windows(g[c == b] - self._starts[b])
 
     def __eq__(self, other: object) -> bool:
         if isinstance(other, (tuple, list)) and not other:
@@ -523,7 +540,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
 
     def cat(f):
         return np.concatenate([f(v) for v in verdicts]) if verdicts else np.zeros(0)
-    half = cat(lambda v: v.half_width() if v.window is not None else np.zeros(len(v)))
+    half = cat(lambda v: v.half_width() if v.half is not None else np.zeros(len(v)))
     order = np.lexsort((-cat(lambda v: v.closure_margin), -cat(lambda v: v.margin_mm), -half))
     designs = RankedDesigns(problem, pts, sols, verdicts, order, method)
     n_sol = len(designs)
