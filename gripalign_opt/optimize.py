@@ -35,7 +35,8 @@ from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import LATTICE_MM, offset_response, theta_grid, window_batch
+from .offset import (LATTICE_MM, _half_width_arrays, offset_response, theta_grid,
+                     window_batch)
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -626,6 +627,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                    "tips within the orientation tolerance, from any start")
             break
         sols.sort(key=lambda t: -t[0].s)
+        judged: list[tuple[Design, Certificate, NLPSolution, Branch]] = []
         for sol, br in sols if keep_candidates else sols[:4]:
             s_eff = max(sol.s - window_slack_mm, 0.0)
             t0 = time.perf_counter()
@@ -638,20 +640,33 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                 except GripAlignError:
                     continue
                 t0 = time.perf_counter()
-                c = certify(problem, dsg)
+                # the windows of all candidates are found together below
+                c = certify(problem, dsg, window=keep_candidates)
                 timers["certify"] += time.perf_counter() - t0
                 if not c.valid:
                     continue
-                key = (c.half_width_mm, c.margin_mm, c.closure_margin)
-                dc = dsg.with_certificate(c)
-                candidates.append(dc)
-                if best is None or key > best[0]:
-                    best = (key, dc, sol, br)
+                judged.append((dsg.with_certificate(c), c, sol, br))
                 break
             # no early stop: the certified window can exceed the NLP's conservative s by
             # far (many_vertices: 0.3 mm in the NLP, 1.1 mm certified), so the best four
             # NLP solutions are all judged
-        if best is not None:
+        if judged:
+            t0 = time.perf_counter()
+            if keep_candidates:
+                hws = [c.half_width_mm for _, c, _, _ in judged]
+            else:  # rank by half-widths (no far ends scanned); certify the best in full
+                H0 = np.array([d.arrays()[0] for d, _, _, _ in judged])
+                O = np.array([d.arrays()[1] for d, _, _, _ in judged])
+                hws = _half_width_arrays(problem, H0, O, np.ones(len(judged), dtype=bool))
+            keys = [(float(h), c.margin_mm, c.closure_margin)
+                    for h, (_, c, _, _) in zip(hws, judged)]
+            j = max(range(len(judged)), key=lambda i: keys[i])
+            dc, _, sol, br = judged[j]
+            if not keep_candidates:
+                dc = dc.with_certificate(certify(problem, dc))
+            candidates.extend(d for d, _, _, _ in judged)
+            best = (keys[j], dc, sol, br)
+            timers["certify"] += time.perf_counter() - t0
             break
         why = "every NLP solution failed the exact certificate, even after refining the grid"
         failed = sols[:3]
