@@ -126,6 +126,33 @@ def test_lazy_certificates_equal_certify():
         res.designs[n]
 
 
+
+@pytest.mark.parametrize("cap", [None, 0.6])
+def test_half_widths_equal_the_windows_ends(cap):
+    """The ranking's half-widths (both ends scanned together, the nearer one bisected)
+    against min(-lo, hi) of the full window scan, on every sampled solution."""
+    from gripalign_opt.offset import _half_width_arrays, _window_arrays
+
+    rng = np.random.default_rng(21)
+    problems = [load_problem(n) for n in ("fig11", "lever", "many_vertices")]
+    problems += [random_problem(rng) for _ in range(4)]
+    n = 0
+    for p in problems:
+        res = S.sample_designs(p, 4, rank=False, progress=False)
+        if not res.success:
+            continue
+        P, _, _ = S._solution_arrays(S.sample_points(p, 4), res.designs.tip_indices())
+        H = P[..., 1]
+        O = np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+        ok = np.ones(len(H), dtype=bool)
+        lo, hi = _window_arrays(p, H, O, ok, max_mm=cap)
+        hw = _half_width_arrays(p, H, O, ok, max_mm=cap)
+        assert np.array_equal(hw, np.maximum(0.0, np.minimum(-lo, hi)))
+        n += len(H)
+        asym = np.abs(lo + hi) > 0.1   # designs whose far end the fast scan skips
+        assert asym.sum() > 0.1 * len(H) or cap is not None
+    assert n > 500
+
 @pytest.mark.parametrize("rank", [False, True])
 def test_blocked_judge_gives_the_unblocked_result(monkeypatch, rank):
     p = load_problem("lever")
