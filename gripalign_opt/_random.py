@@ -98,7 +98,7 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     cap_mm), and the sampler's windows are scanned only that far (a window of many mm
     costs a long scan and says nothing more about the race).  A top-level function, for
     process pools in tests."""
-    from .offset import window_batch
+    from .offset import _half_width_arrays
     from .optimize import optimize_design
     from .sampler import sample_designs
 
@@ -113,7 +113,10 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     else:
         s_hw = 0.0
         if s.success:
-            lo, hi = window_batch(p, list(s.designs), max_mm=cap_mm)
-            s_hw = float(np.max(np.minimum(-lo, hi)))
+            ds = list(s.designs)
+            H0 = np.array([d.arrays()[0] for d in ds])
+            O = np.array([d.arrays()[1] for d in ds])
+            s_hw = float(np.max(_half_width_arrays(p, H0, O, np.ones(len(ds), dtype=bool),
+                                                   max_mm=cap_mm)))
         o_hw = min(o.half_width_mm, cap_mm)
     return (i, s.success, s_hw, o.success, o_hw, o.message)

@@ -19,3 +19,29 @@ def fig12():
     """The paper's Fig. 12 design (snapped onto the part)."""
     from gripalign_opt import example_design
     return example_design("fig12")
+
+
+_OPTIMISED: dict = {}
+
+
+@pytest.fixture
+def reuse_optimize(monkeypatch):
+    """``optimize_design`` memoised on (part, options) for the tests of what the CLI and
+    the plots print around its result (the optimiser itself is tested in test_optimize.py):
+    a second call with the same part returns the first call's result."""
+    import importlib
+    import json
+
+    # the package re-exports functions named like some modules: fetch the modules
+    optimize_mod, compare_mod, tradeoffs_mod = (importlib.import_module(f"gripalign_opt.{m}")
+                                                for m in ("optimize", "compare", "tradeoffs"))
+    real = optimize_mod.optimize_design
+
+    def memo(problem, **kw):
+        key = (json.dumps(problem.to_dict(), sort_keys=True), tuple(sorted(kw.items())))
+        if key not in _OPTIMISED:
+            _OPTIMISED[key] = real(problem, **kw)
+        return _OPTIMISED[key]
+
+    for mod in (optimize_mod, compare_mod, tradeoffs_mod):
+        monkeypatch.setattr(mod, "optimize_design", memo)

@@ -312,7 +312,7 @@ def test_design_no_solution_exits_1(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- design (optimiser)
-def test_design_optimize_table_output_and_json(tmp_path, capsys):
+def test_design_optimize_table_output_and_json(tmp_path, capsys, reuse_optimize):
     out = tmp_path / "opt.json"
     assert cli.main(["design", "-o", str(out)]) == 0
     text = capsys.readouterr().out
@@ -331,7 +331,7 @@ def test_design_optimize_table_output_and_json(tmp_path, capsys):
     assert res["success"] and res["design"]["certificate"]["valid"]
 
 
-def test_design_both_compare_and_map(capsys):
+def test_design_both_compare_and_map(capsys, reuse_optimize):
     assert cli.main(["design", "--method", "both", "--k", "3", "--no-progress"]) == 0
     text = capsys.readouterr().out
     assert "optimised design" in text and "sampler k = 3" in text and "half-width: x" in text

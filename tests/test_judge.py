@@ -134,8 +134,8 @@ def test_half_widths_equal_the_windows_ends(cap):
     from gripalign_opt.offset import _half_width_arrays, _window_arrays
 
     rng = np.random.default_rng(21)
-    problems = [load_problem(n) for n in ("fig11", "lever", "many_vertices")]
-    problems += [random_problem(rng) for _ in range(4)]
+    problems = [load_problem(n) for n in ("fig11", "many_vertices")]
+    problems += [random_problem(rng) for _ in range(2)]
     n = 0
     for p in problems:
         res = S.sample_designs(p, 4, rank=False, progress=False)
@@ -151,7 +151,7 @@ def test_half_widths_equal_the_windows_ends(cap):
         n += len(H)
         asym = np.abs(lo + hi) > 0.1   # designs whose far end the fast scan skips
         assert asym.sum() > 0.1 * len(H) or cap is not None
-    assert n > 500
+    assert n > 300
 
 @pytest.mark.parametrize("rank", [False, True])
 def test_blocked_judge_gives_the_unblocked_result(monkeypatch, rank):

@@ -86,7 +86,7 @@ def test_success_figure_of_sweeps(fig11, tmp_path):
     plt.close(ax.figure)
 
 
-def test_cli_plot_result_kinds(tmp_path, capsys):
+def test_cli_plot_result_kinds(tmp_path, capsys, reuse_optimize):
     out = tmp_path / "s.png"
     assert main(["plot", "success", "--example", "fig12", "--trials", "1", "--offsets",
                  "-0.5", "0.5", "0.5", "--processes", "1", "-o", str(out)]) == 0
