@@ -134,7 +134,7 @@ def test_half_widths_equal_the_windows_ends(cap):
     from gripalign_opt.offset import _half_width_arrays, _window_arrays
 
     rng = np.random.default_rng(21)
-    problems = [load_problem(n) for n in ("fig11", "many_vertices")]
+    problems = [load_problem(n) for n in ("fig11", "lever")]
     problems += [random_problem(rng) for _ in range(2)]
     n = 0
     for p in problems:

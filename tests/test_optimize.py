@@ -255,38 +255,30 @@ def test_embedded_parts_agree_with_the_sampler_at_k20(name):
 #: The race compares half-widths up to this (mm): beyond it both designs are very robust,
 #: and scanning windows of 10-20 mm (some random parts have them) would dominate the suite.
 RACE_CAP_MM = 3.0
+RACE_SEED, RACE_PARTS = 20261213, 30
 
 
-@pytest.fixture(scope="module")
-def random_race():
-    """Fixed seed, 30 random parts: the sampler at k = 6 against the optimiser, on two
-    processes; half-widths capped at RACE_CAP_MM."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-    from functools import partial
-
+@pytest.mark.parametrize("i", range(RACE_PARTS))
+def test_random_part_race(i):
+    """Fixed seed, 30 random parts, one test each (so xdist spreads them): the optimiser
+    finds a design whenever the sampler at k = 6 does, and its window is at least the best
+    sampled one (to 0.02 mm: two window lattice steps), half-widths capped at RACE_CAP_MM."""
     from gripalign_opt._random import random_part_race
 
-    with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as ex:
-        return list(ex.map(partial(random_part_race, 20261213, k=6, cap_mm=RACE_CAP_MM),
-                           range(30)))
+    _, s_ok, s_hw, o_ok, o_hw, msg = random_part_race(RACE_SEED, i, k=6, cap_mm=RACE_CAP_MM)
+    if s_ok:
+        assert o_ok, f"part {i}: the sampler found designs, the optimiser: {msg}"
+    if not o_ok:
+        assert not s_ok
+    if s_ok and o_ok:
+        assert o_hw >= s_hw - 0.02, f"part {i}: optimised {o_hw} mm, sampled {s_hw} mm"
 
 
-# both race tests on one xdist worker (``--dist loadgroup``), so the race runs once
-@pytest.mark.xdist_group("random_race")
-def test_random_parts_optimiser_finds_a_design_whenever_the_sampler_does(random_race):
-    for i, s_ok, s_hw, o_ok, o_hw, msg in random_race:
-        if s_ok:
-            assert o_ok, f"part {i}: the sampler found designs, the optimiser: {msg}"
-        if not o_ok:
-            assert not s_ok
-    assert sum(r[1] for r in random_race) >= 20   # the check has teeth: most parts have designs
+def test_random_race_has_teeth():
+    """Most parts of the race have sampled designs, so the race compares designs."""
+    from gripalign_opt._random import random_problem
 
-
-@pytest.mark.xdist_group("random_race")
-def test_random_parts_window_at_least_the_sampler_at_k6(random_race):
-    """The optimised window >= the best sampled at k = 6 (to 0.02 mm: two window lattice
-    steps)."""
-    worse = [(i, o_hw, s_hw) for i, s_ok, s_hw, o_ok, o_hw, _ in random_race
-             if s_ok and o_ok and o_hw < s_hw - 0.02]
-    assert not worse, worse
+    rng = np.random.default_rng(RACE_SEED)
+    found = sum(sample_designs(random_problem(rng), 6, rank=False, progress=False).success
+                for _ in range(RACE_PARTS))
+    assert found >= 20
