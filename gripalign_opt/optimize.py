@@ -16,6 +16,9 @@
    margin) from them and solve again; a design that fails is never returned.
 5. **Polish** (:func:`_polish`).  A pattern search on the four heights judged by the
    certificate alone, whose offset rule for delta > 0 the NLP does not model.
+6. **Second start** (:func:`_sampler_seed`, ``seed_k``).  The sampler's best design at a
+   small k, polished the same way; the better certified design of the two is returned
+   (``stats.start``).
 """
 
 from __future__ import annotations
@@ -393,13 +396,14 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             if not ok:
                 break
             cap = best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5
-            wl, wh = window_batch(problem, [d for d, _ in ok], max_mm=cap)
-            keys = [(min(-a, b), c.margin_mm, c.closure_margin) for a, b, (_, c) in zip(wl, wh, ok)]
+            hws = _half_widths(problem, [d for d, _ in ok], cap)
+            keys = [(float(h), c.margin_mm, c.closure_margin) for h, (_, c) in zip(hws, ok)]
             j = max(range(len(ok)), key=lambda i: keys[i])
             if not keys[j][0] > best_key[0] + 1e-9:
                 break
+            wl, wh = window_batch(problem, [ok[j][0]], max_mm=cap)  # the winner's ends
             best, best_key, (lo, hi) = ok[j][0].with_certificate(ok[j][1]), keys[j], \
-                (float(wl[j]), float(wh[j]))
+                (float(wl[0]), float(wh[0]))
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1
     return best, rounds, best_key[0], (lo, hi)
@@ -439,14 +443,22 @@ def _sampler_seed(problem: Problem, k: int, cap_mm: float
     if not res.success:
         return None
     ds = list(res.designs)
-    wl, wh = window_batch(problem, ds, max_mm=cap_mm,
-                          closure_ok=np.ones(len(ds), dtype=bool))
-    key = [(min(-a, b), d.certificate.margin_mm, d.certificate.closure_margin)
-           for a, b, d in zip(wl, wh, ds)]
+    hws = _half_widths(problem, ds, cap_mm)
+    key = [(float(h), d.certificate.margin_mm, d.certificate.closure_margin)
+           for h, d in zip(hws, ds)]
     j = max(range(len(ds)), key=lambda i: key[i])
     if key[j][0] <= 0:
         return None
-    return ds[j], (float(wl[j]), float(wh[j]))
+    wl, wh = window_batch(problem, [ds[j]], max_mm=cap_mm, closure_ok=np.ones(1, dtype=bool))
+    return ds[j], (float(wl[0]), float(wh[0]))
+
+
+def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
+    """Window half-widths (mm) of valid designs, scanned to ``cap_mm`` (None: the default
+    scan), in one batch."""
+    H0 = np.array([d.arrays()[0] for d in designs])
+    O = np.array([d.arrays()[1] for d in designs])
+    return _half_width_arrays(problem, H0, O, np.ones(len(designs), dtype=bool), max_mm=cap_mm)
 
 
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
@@ -655,9 +667,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             if keep_candidates:
                 hws = [c.half_width_mm for _, c, _, _ in judged]
             else:  # rank by half-widths (no far ends scanned); certify the best in full
-                H0 = np.array([d.arrays()[0] for d, _, _, _ in judged])
-                O = np.array([d.arrays()[1] for d, _, _, _ in judged])
-                hws = _half_width_arrays(problem, H0, O, np.ones(len(judged), dtype=bool))
+                hws = _half_widths(problem, [d for d, _, _, _ in judged], None)
             keys = [(float(h), c.margin_mm, c.closure_margin)
                     for h, (_, c, _, _) in zip(hws, judged)]
             j = max(range(len(judged)), key=lambda i: keys[i])
