@@ -116,6 +116,16 @@ def chord_grid(problem: Problem, theta: np.ndarray, h: np.ndarray) -> Chord:
     return _chord_from(problem, P, np.asarray(h, dtype=float))
 
 
+def _right_chords(problem: Problem, theta: np.ndarray, h: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Right chord end at N heights ``h`` on a theta grid: ``(edge_right, x_right)``, each
+    (N, T); one chord per distinct height (tips at one height share it)."""
+    uh, inv = np.unique(h, return_inverse=True)
+    ch = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, theta.size)))
+    inv = inv.reshape(-1)
+    return ch.edge_right[inv], ch.x_right[inv]
+
+
 def _chord_from(problem: Problem, P: np.ndarray, h: np.ndarray) -> Chord:
     a, b = P, np.roll(P, -1, axis=-2)
     za, zb = a[..., 1], b[..., 1]

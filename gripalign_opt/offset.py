@@ -21,10 +21,11 @@ import numpy as np
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import _chord_from, com_position, rotated_vertices, vertex_functions
+from .geometry import (_chord_from, _right_chords, com_position, rotated_vertices,
+                       vertex_functions)
 from .problem import Problem
 from .toppling import _toppling_slacks_on, pushing_slack
-from .wedge import _a_chords, _det3, _jams
+from .wedge import _det3, _jams
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
            "DEFAULT_RESOLUTION_DEG", "PATH_STEP_MM"]
@@ -157,7 +158,7 @@ def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray
     t = com_position(problem, theta)[:, 0]
     for a in range(0, N, chunk):
         b = min(N, a + chunk)
-        chords = _a_chords(problem, theta, dA[a:b])
+        chords = _right_chords(problem, theta, dA[a:b])
         tr = _toppling_slacks_on(problem, theta, dA[a:b], dAp[a:b], friction, chords[0],
                                  table=table, prune=prune)
         sAp = Vn[None, :] - dAp[a:b, None]                         # A' stays on e_n

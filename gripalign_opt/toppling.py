@@ -19,8 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .geometry import (_theta, chord, chord_grid, com_position, edge_angles, rotated_vertices,
-                       vertex_functions)
+from .geometry import (_right_chords, _theta, chord, com_position, edge_angles,
+                       rotated_vertices, vertex_functions)
 from .problem import Problem
 
 __all__ = [
@@ -799,10 +799,8 @@ def toppling_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     (then each query evaluates all lines, or each distinct d_A' is evaluated once when few
     serve many pairs).
     """
-    # the edge under A depends on its height only: one chord per distinct height
-    uh, inv = np.unique(d_A, return_inverse=True)
-    e = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, theta.size))
-                   ).edge_right[inv.reshape(-1)]
+    # the edge under A depends on its height only
+    e = _right_chords(problem, theta, d_A)[0]
     return _toppling_slacks_on(problem, theta, d_A, d_A_prime, friction, e, table=table,
                                prune=prune)
 

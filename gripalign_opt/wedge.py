@@ -30,7 +30,7 @@ from itertools import combinations
 
 import numpy as np
 
-from .geometry import _theta, chord_grid, com_position
+from .geometry import _right_chords, _theta, com_position
 from .problem import Problem
 
 __all__ = ["wedge_push_range", "wedge_slacks_grid", "wedge_jams_grid", "wedge_friction"]
@@ -169,20 +169,12 @@ def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.n
     return fr[keep]
 
 
-def _a_chords(problem: Problem, theta: np.ndarray, d_A: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray]:
-    """A's edge and contact x on the grid (N, T): one chord per distinct height."""
-    uh, inv = np.unique(d_A, return_inverse=True)
-    ch = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, theta.size)))
-    inv = inv.reshape(-1)
-    return ch.edge_right[inv], ch.x_right[inv]
-
-
 def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: np.ndarray,
               chords: tuple[np.ndarray, np.ndarray] | None = None):
     """Contacts on the grid for N pairs: A's edge (N, T), points and normals, COM x (T,).
-    ``chords``: A's ``(edge, x)`` when the caller has them (:func:`_a_chords`)."""
-    e, xA = _a_chords(problem, theta, d_A) if chords is None else chords
+    ``chords``: A's ``(edge, x)`` when the caller has them
+    (:func:`~gripalign_opt.geometry._right_chords`)."""
+    e, xA = _right_chords(problem, theta, d_A) if chords is None else chords
     xi = theta[None, :] + problem.psi[np.maximum(e, 0)]
     nA = (-np.sin(xi), np.cos(xi))                   # inward normal of a ccw polygon's edge
     qA = (xA, np.broadcast_to(d_A[:, None], e.shape))
@@ -192,6 +184,15 @@ def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: n
     nAp = (np.sin(phi), -np.cos(phi))                # inward normal of e_n (v_n -> P)
     t = com_position(problem, theta)[:, 0]
     return e, qA, nA, qAp, nAp, t
+
+
+def _grid_columns(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: np.ndarray,
+                  mu_s: float, mu_t: float, chords=None):
+    """A's edge (N, T), the six generators and the wrench ``b`` that balances the weight
+    (1) at the COM, for N pairs on the grid (``chords`` as in :func:`_geometry`)."""
+    e, qA, nA, qAp, nAp, t = _geometry(problem, theta, d_A, d_A_prime, chords)
+    cols = _columns(qA, nA, qAp, nAp, float(mu_s), float(mu_t), problem.char_length)
+    return e, cols, (0.0, 1.0, t[None, :] / problem.char_length)
 
 
 def wedge_push_range(problem: Problem, theta: float | np.ndarray, d_A: np.ndarray | float,
@@ -219,9 +220,7 @@ def wedge_push_range(problem: Problem, theta: float | np.ndarray, d_A: np.ndarra
     dA = np.atleast_1d(np.asarray(d_A, dtype=float)).reshape(-1)
     dAp = np.broadcast_to(np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1),
                           dA.shape)
-    e, qA, nA, qAp, nAp, t = _geometry(problem, th, dA, dAp)
-    cols = _columns(qA, nA, qAp, nAp, float(mu_s), float(mu_t), problem.char_length)
-    b = (0.0, 1.0, t[None, :] / problem.char_length)   # balances the weight (1) at the COM
+    e, cols, b = _grid_columns(problem, th, dA, dAp, mu_s, mu_t)
     lo, hi = _range_from_columns(cols, b)
     miss = e < 0
     return np.where(miss, np.inf, lo), np.where(miss, -np.inf, hi)
@@ -283,9 +282,7 @@ def _jams(problem: Problem, th: np.ndarray, d_A, d_A_prime, friction, push_weigh
         for a in range(0, N, step):
             b = min(N, a + step)
             ch = None if chords is None else (chords[0][a:b], chords[1][a:b])
-            e, qA, nA, qAp, nAp, t = _geometry(problem, th, dA[a:b], dAp[a:b], ch)
-            cols = _columns(qA, nA, qAp, nAp, float(ms), float(mt), problem.char_length)
-            rhs = (0.0, 1.0, t[None, :] / problem.char_length)
+            e, cols, rhs = _grid_columns(problem, th, dA[a:b], dAp[a:b], ms, mt, ch)
             jam, decided = _jam_from_columns(cols, rhs, F)
             if not decided.all():  # the few states Fourier-Motzkin leaves: the closed form
                 m = ~decided
