@@ -98,7 +98,7 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     cap_mm), and the sampler's windows are scanned only that far (a window of many mm
     costs a long scan and says nothing more about the race).  A top-level function, for
     process pools in tests."""
-    from .offset import _half_width_arrays
+    from .offset import half_width_batch
     from .optimize import optimize_design
     from .sampler import sample_designs
 
@@ -114,9 +114,7 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
         s_hw = 0.0
         if s.success:
             ds = list(s.designs)
-            H0 = np.array([d.arrays()[0] for d in ds])
-            O = np.array([d.arrays()[1] for d in ds])
-            s_hw = float(np.max(_half_width_arrays(p, H0, O, np.ones(len(ds), dtype=bool),
-                                                   max_mm=cap_mm)))
+            s_hw = float(np.max(half_width_batch(p, ds, max_mm=cap_mm,
+                                                 closure_ok=np.ones(len(ds), dtype=bool))))
         o_hw = min(o.half_width_mm, cap_mm)
     return (i, s.success, s_hw, o.success, o_hw, o.message)

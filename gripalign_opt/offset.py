@@ -637,18 +637,27 @@ class _WindowEngine:
                 bad[alive[done]] = ms[first_bad[done]] * _COARSE
                 alive = alive[~done]
                 m = int(ms[-1]) + 1
+            a = last.copy()
             todo = np.flatnonzero(bad > 0)
-            a, b = last.copy(), bad.copy()
-            while todo.size:
-                todo = todo[b[todo] - a[todo] > 1]
-                if not todo.size:
-                    break
-                mid = (a[todo] + b[todo]) // 2
-                al = self.aligned(todo, sign * mid)
-                a[todo] = np.where(al, mid, a[todo])
-                b[todo] = np.where(al, b[todo], mid)
+            a[todo] = self._bisect(todo, sign, last[todo], bad[todo])
             out.append(np.where(ok0, np.round(sign * a * LATTICE_MM, 9), 0.0))
         return out[0], out[1]
+
+    def _bisect(self, rows: np.ndarray, sign: int, a: np.ndarray, b: np.ndarray
+                ) -> np.ndarray:
+        """Last aligned lattice index (in steps of ``sign``) of designs ``rows``, between
+        an aligned ``a`` and a non-aligned ``b`` (arrays like ``rows``)."""
+        a, b = a.copy(), b.copy()
+        todo = np.arange(rows.size)
+        while todo.size:
+            todo = todo[b[todo] - a[todo] > 1]
+            if not todo.size:
+                break
+            mid = (a[todo] + b[todo]) // 2
+            al = self.aligned(rows[todo], sign * mid)
+            a[todo] = np.where(al, mid, a[todo])
+            b[todo] = np.where(al, b[todo], mid)
+        return a
 
 
     def half_widths(self, max_mm: float) -> np.ndarray:
@@ -682,16 +691,7 @@ class _WindowEngine:
         hw[failed] = np.iinfo(np.int64).max
         for side, sign in ((0, -1), (1, 1)):
             rows = failed[fail_side[failed, side]]
-            a, b = (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE
-            todo = np.arange(rows.size)
-            while todo.size:
-                todo = todo[b[todo] - a[todo] > 1]
-                if not todo.size:
-                    break
-                mid = (a[todo] + b[todo]) // 2
-                al = self.aligned(rows[todo], sign * mid)
-                a[todo] = np.where(al, mid, a[todo])
-                b[todo] = np.where(al, b[todo], mid)
+            a = self._bisect(rows, sign, (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE)
             hw[rows] = np.minimum(hw[rows], a)
         return np.where(ok0, np.round(hw * LATTICE_MM, 9), 0.0)
 
@@ -710,11 +710,27 @@ def window_batch(problem: Problem, designs: list[Design], *,
     ``closure_ok`` (N,) may pass the designs' form-closure verdicts when known;
     ``continuation`` as in :func:`offset_response`.
     """
+    H0, O, ok = _design_arrays(designs, closure_ok)
+    return _window_arrays(problem, H0, O, ok, resolution_deg=resolution_deg, friction=friction,
+                          max_mm=max_mm, continuation=continuation)
+
+
+def half_width_batch(problem: Problem, designs: list[Design], *,
+                     max_mm: float | None = None, closure_ok: np.ndarray | None = None
+                     ) -> np.ndarray:
+    """``max(0, min(-lo, hi))`` of :func:`window_batch` (mm), without scanning the farther
+    end of each window (what ranking needs); arguments as there."""
+    H0, O, ok = _design_arrays(designs, closure_ok)
+    return _half_width_arrays(problem, H0, O, ok, max_mm=max_mm)
+
+
+def _design_arrays(designs: list[Design], closure_ok: np.ndarray | None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Heights (N, 4), jaw offsets (N, 2) and form-closure verdicts (N,) of designs."""
     H0 = np.array([d.arrays()[0] for d in designs])
     O = np.array([d.arrays()[1] for d in designs])
     ok = closure_ok if closure_ok is not None else np.array([_closure_ok(d) for d in designs])
-    return _window_arrays(problem, H0, O, ok, resolution_deg=resolution_deg, friction=friction,
-                          max_mm=max_mm, continuation=continuation)
+    return H0, O, ok
 
 
 def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray, *,

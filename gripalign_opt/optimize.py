@@ -38,7 +38,7 @@ from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import (LATTICE_MM, _half_width_arrays, offset_response, theta_grid,
+from .offset import (LATTICE_MM, half_width_batch, offset_response, theta_grid,
                      window_batch)
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
@@ -454,11 +454,10 @@ def _sampler_seed(problem: Problem, k: int, cap_mm: float
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
-    """Window half-widths (mm) of valid designs, scanned to ``cap_mm`` (None: the default
-    scan), in one batch."""
-    H0 = np.array([d.arrays()[0] for d in designs])
-    O = np.array([d.arrays()[1] for d in designs])
-    return _half_width_arrays(problem, H0, O, np.ones(len(designs), dtype=bool), max_mm=cap_mm)
+    """Window half-widths (mm) of certified designs (form closure holds), scanned to
+    ``cap_mm`` (None: the default scan), in one batch."""
+    return half_width_batch(problem, designs, max_mm=cap_mm,
+                            closure_ok=np.ones(len(designs), dtype=bool))
 
 
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
