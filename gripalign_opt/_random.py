@@ -90,15 +90,21 @@ def random_design(problem: Problem, rng: np.random.Generator) -> Design:
     return Design.from_points(problem, pts, method="random")
 
 
-def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None
-                     ) -> tuple[int, bool, float, bool, float, str]:
+def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None,
+                     tol_mm: float = 0.0) -> tuple[int, bool, float, bool, float, str]:
     """Part ``i`` of the sequence ``random_problem(default_rng(seed))``: the sampler at ``k``
     against the optimiser.  Returns (i, sampler found, its best half-width, optimiser found,
-    its half-width, its message).  With ``cap_mm`` the half-widths are min(half-width,
-    cap_mm), and the sampler's windows are scanned only that far (a window of many mm
-    costs a long scan and says nothing more about the race).  A top-level function, for
-    process pools in tests."""
-    from .offset import half_width_batch
+    its half-width, its message).
+
+    With ``cap_mm`` the half-widths are min(half-width, cap_mm), the optimiser is asked
+    for no more (``target_mm``), and the sampler's windows
+    are scanned only as far as the race can be lost: to the optimiser's half-width plus
+    ``tol_mm`` and one lattice step, or not at all when the optimiser reached the cap.  The
+    sampled half-width returned is then the best one up to that limit, which is enough to
+    decide ``optimised >= sampled - tol_mm`` exactly (a window of many mm costs a long scan
+    and says nothing more about the race).  A top-level function, for process pools.
+    """
+    from .offset import LATTICE_MM, half_width_batch
     from .optimize import optimize_design
     from .sampler import sample_designs
 
@@ -106,15 +112,17 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     for _ in range(i + 1):
         p = random_problem(rng)
     s = sample_designs(p, k, rank=cap_mm is None, progress=False)
-    o = optimize_design(p)
+    o = optimize_design(p, target_mm=cap_mm)
     if cap_mm is None:
         s_hw = s.best.certificate.half_width_mm if s.success else 0.0
-        o_hw = o.half_width_mm
-    else:
-        s_hw = 0.0
-        if s.success:
-            ds = list(s.designs)
-            s_hw = float(np.max(half_width_batch(p, ds, max_mm=cap_mm,
-                                                 closure_ok=np.ones(len(ds), dtype=bool))))
-        o_hw = min(o.half_width_mm, cap_mm)
+        return (i, s.success, s_hw, o.success, o.half_width_mm, o.message)
+    o_hw = min(o.half_width_mm, cap_mm)
+    limit = min(cap_mm, o_hw + tol_mm + LATTICE_MM)
+    s_hw = 0.0
+    if s.success and o_hw < cap_mm:
+        ds = list(s.designs)
+        s_hw = float(np.max(half_width_batch(p, ds, max_mm=limit,
+                                             closure_ok=np.ones(len(ds), dtype=bool))))
+    elif s.success:
+        s_hw = limit    # not scanned: no sampled half-width can exceed the cap
     return (i, s.success, s_hw, o.success, o_hw, o.message)

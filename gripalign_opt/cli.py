@@ -49,6 +49,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--k", type=int, default=10,
                    help="sample points per edge for the sampler (default 10)")
     p.add_argument("--top", type=int, default=10, help="designs shown in the table (default 10)")
+    p.add_argument("--target-mm", type=float, default=None, metavar="MM",
+                   help="optimiser: a window half-width that is enough (mm); it stops "
+                        "searching once reached (default: as wide as it finds)")
     p.add_argument("--no-rank", action="store_true",
                    help="skip the offset windows (faster); rank by margin_mm")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
@@ -246,8 +249,10 @@ def _cmd_design(args: argparse.Namespace) -> int:
         raise GripAlignError(f"--k: must be >= 1, got {args.k}")
     if args.top < 0:
         raise GripAlignError(f"--top: must be >= 0, got {args.top}")
+    if args.target_mm is not None and not args.target_mm > 0:
+        raise GripAlignError(f"--target-mm: must be > 0 (mm), got {args.target_mm}")
     problem = load_problem(args.part)
-    res = optimize_design(problem)
+    res = optimize_design(problem, target_mm=args.target_mm)
     sres = None
     if args.method == "both":
         sres = sample_designs(problem, args.k, progress=False if args.no_progress else None)

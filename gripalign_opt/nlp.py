@@ -732,8 +732,13 @@ class HeightsNLP:
             best = (xn, sn)
             inside = (np.max(np.abs(xn[:2] - x[:2])) < self.trust - 1e-6
                       and sn < s + self.trust - 1e-6)
+            # no gain in s: the optimum is degenerate in d (s is all that is maximised),
+            # and new rows at the moved heights would only move along it again
+            stalled = outer > 1 and sn <= s + 1e-6
             prev = (rows, inside, sel)
             x, s = xn, sn
+            if stalled:
+                break
         if best is None:
             return NLPSolution(False, status, np.asarray(x_start, float), 0.0, iters, outer,
                                time.perf_counter() - t0)

@@ -346,8 +346,8 @@ POLISH_STEPS_MM = (0.2, 0.1, 0.05)
 
 
 def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | None = None,
-            steps: tuple[float, ...] = POLISH_STEPS_MM, max_rounds: int = 3
-            ) -> tuple[Design, int]:
+            steps: tuple[float, ...] = POLISH_STEPS_MM, max_rounds: int = 3,
+            target_mm: float = math.inf) -> tuple[Design, int]:
     """Improve a certified design by a pattern search on its four heights, judged by the
     exact certificate (window half-width, then ``margin_mm``, then ``closure_margin``).
 
@@ -357,19 +357,20 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     heights moved by its midpoint) and +-step along each height; every candidate of a
     round is judged in one batch, and only an improvement is kept (:func:`_search`).  The
     design returned is certified in full.  Returns it and the number of improving rounds.
-    ``window``: the start's window (mm) when its certificate has none (a capped scan).
+    ``window``: the start's window (mm) when its certificate has none (a capped scan);
+    ``target_mm``: stop once the half-width reaches it.
     """
     w = design.certificate.offset_window_mm if window is None else window
-    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds)
+    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds, target_mm)
     return _certified(problem, design, best, rounds, max(0.0, min(-w[0], w[1])))
 
 
 def _search(problem: Problem, design: Design, window: tuple[float, float],
-            steps: tuple[float, ...], max_rounds: int
+            steps: tuple[float, ...], max_rounds: int, target_mm: float = math.inf
             ) -> tuple[Design, int, float, tuple[float, float]]:
     """The polish's pattern search from a valid design with the given window (mm).
     The windows of a round are scanned only a little beyond the best half-width (enough
-    to rank them).  Returns the best design (certified without a window), the number of
+    to rank them) and never beyond ``target_mm``, where the search stops.  Returns the best design (certified without a window), the number of
     improving rounds, its half-width and window as scanned (mm)."""
     best, c0 = design, design.certificate
     lo, hi = window
@@ -378,6 +379,8 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
     rounds = 0
     for h in steps:
         for _ in range(max_rounds):
+            if best_key[0] >= target_mm:
+                break
             moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
             cands = []
@@ -395,7 +398,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
                   and offset_response(problem, d, -edge).aligned]
             if not ok:
                 break
-            cap = best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5
+            cap = min(best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5, target_mm)
             hws = _half_widths(problem, [d for d, _ in ok], cap)
             keys = [(float(h), c.margin_mm, c.closure_margin) for h, (_, c) in zip(hws, ok)]
             j = max(range(len(ok)), key=lambda i: keys[i])
@@ -463,7 +466,8 @@ def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) 
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
                     window_slack_mm: float = 0.005, max_refine: int = 2,
                     keep_candidates: bool = False, polish: bool = True,
-                    seed_k: int | None = SEED_K) -> OptimizeResult:
+                    seed_k: int | None = SEED_K, target_mm: float | None = None
+                    ) -> OptimizeResult:
     """The robustness-maximising jaw design (widest certified offset window).
 
     Parameters
@@ -487,6 +491,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         With ``polish``, also polish the best design of the sampler at this k (a second
         start, :func:`_sampler_seed`) and return the better of the two; None: the NLP's
         start only.  ``stats.start`` says which start the returned design came from.
+    target_mm : float or None
+        Half-width (mm) that is enough: the polish and the second start stop once a design
+        reaches it, and windows are scanned no further while ranking candidates (the
+        returned design is still certified in full, so its window can be wider).  None:
+        as wide as the search finds.
 
     Returns
     -------
@@ -509,6 +518,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     if seed_k is not None and (isinstance(seed_k, bool) or not isinstance(seed_k, int)
                                or seed_k < 1):
         raise GripAlignError(f"seed_k: must be None or an integer >= 1, got {seed_k!r}")
+    if target_mm is not None and not (isinstance(target_mm, (int, float))
+                                      and not isinstance(target_mm, bool) and target_mm > 0):
+        raise GripAlignError(f"target_mm: must be None or a number > 0 (mm), got {target_mm!r}")
+    target = math.inf if target_mm is None else float(target_mm)
+    cap_rank = None if target_mm is None else target
     t_start = time.perf_counter()
     timers = {"build": 0.0, "nlp": 0.0, "lp": 0.0, "certify": 0.0}
     statuses: list[str] = []
@@ -591,12 +605,16 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             # refine from the solutions that failed the judge, on the finer grid
             ready, deferred = [[(q.heights, b, 0.0)] for q, b in failed], []
         deferred.sort(key=lambda t: -t[0])
+        solved: dict[tuple[bytes, Branch], NLPSolution] = {}
 
         def run(x0: np.ndarray, br: Branch) -> NLPSolution:
             nonlocal n_starts, iters, outer
+            key = (x0.tobytes(), br)
+            if key in solved:   # two toppling pairs can give one start
+                return solved[key]
             n_starts += 1
             t0 = time.perf_counter()
-            sol = nlp.solve(x0, br)
+            sol = solved[key] = nlp.solve(x0, br)
             timers["nlp"] += time.perf_counter() - t0
             iters += sol.iterations
             outer += sol.outer
@@ -610,6 +628,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         for group in (ready, [a for _, a in deferred]):
             rest: list[tuple[float, list[tuple[np.ndarray, Branch, float]]]] = []
             for alts in group:
+                if sols and max(q.s for q, _ in sols) >= target:
+                    break    # the NLP already promises what was asked for
                 for i, (x0, br, _) in enumerate(alts):  # fallback pairs until one succeeds
                     sol = run(x0, br)
                     if sol.success:
@@ -620,6 +640,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             # NLP is local, and another basin of one branch can be far better
             # (many_vertices: 1.77 mm from the first pair, 2.9 mm from the third)
             rest.sort(key=lambda t: -t[0])
+            if sols and max(q.s for q, _ in sols) >= target:
+                rest = []
             for _, more in rest[:2]:
                 for x0, br, w0 in more:
                     if w0 < 0:
@@ -666,7 +688,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             if keep_candidates:
                 hws = [c.half_width_mm for _, c, _, _ in judged]
             else:  # rank by half-widths (no far ends scanned); certify the best in full
-                hws = _half_widths(problem, [d for d, _, _, _ in judged], None)
+                hws = _half_widths(problem, [d for d, _, _, _ in judged], cap_rank)
             keys = [(float(h), c.margin_mm, c.closure_margin)
                     for h, (_, c, _, _) in zip(hws, judged)]
             j = max(range(len(judged)), key=lambda i: keys[i])
@@ -687,22 +709,25 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         return fail("failed", why, n_starts, refine, limiting=lim)
     t0 = time.perf_counter()
     hw0 = best[1].certificate.half_width_mm
-    polished, rounds = _polish(problem, best[1]) if polish else (best[1], 0)
+    polished, rounds = (_polish(problem, best[1], target_mm=target) if polish and hw0 < target
+                        else (best[1], 0))
     if polished is not best[1]:
         candidates.append(polished)
         best = (best[0], polished, best[2], best[3])
     t_polish = time.perf_counter() - t0
     t0 = time.perf_counter()
     start = "NLP"
-    if polish and seed_k is not None:
+    if polish and seed_k is not None and polished.certificate.half_width_mm < target:
         c = polished.certificate
-        seed = _sampler_seed(problem, seed_k, c.half_width_mm + 4 * max(POLISH_STEPS_MM) + 0.5)
+        seed = _sampler_seed(problem, seed_k, min(c.half_width_mm + 4 * max(POLISH_STEPS_MM)
+                                                  + 0.5, target))
         if seed is not None:
             # the coarse steps first; the last step and the full certificate only for a
             # start that comes near the NLP's design (they cost the most)
-            sp, r2, hw2, w2 = _search(problem, seed[0], seed[1], POLISH_STEPS_MM[:-1], 3)
-            if hw2 >= SEED_PROMISE * c.half_width_mm:
-                sp, r3, hw2, _ = _search(problem, sp, w2, POLISH_STEPS_MM[-1:], 3)
+            sp, r2, hw2, w2 = _search(problem, seed[0], seed[1], POLISH_STEPS_MM[:-1], 3,
+                                      target)
+            if hw2 >= SEED_PROMISE * c.half_width_mm and hw2 < target:
+                sp, r3, hw2, _ = _search(problem, sp, w2, POLISH_STEPS_MM[-1:], 3, target)
                 r2 += r3
             if hw2 > c.half_width_mm:
                 cs = certify(problem, sp)

@@ -30,14 +30,17 @@ def reuse_optimize(monkeypatch):
     the plots print around its result (the optimiser itself is tested in test_optimize.py):
     a second call with the same part returns the first call's result."""
     import importlib
+    import inspect
     import json
 
     # the package re-exports functions named like some modules: fetch the modules
     optimize_mod, compare_mod, tradeoffs_mod = (importlib.import_module(f"gripalign_opt.{m}")
                                                 for m in ("optimize", "compare", "tradeoffs"))
     real = optimize_mod.optimize_design
+    defaults = {k: v.default for k, v in inspect.signature(real).parameters.items()}
 
     def memo(problem, **kw):
+        kw = {k: v for k, v in kw.items() if v != defaults.get(k, object())}
         key = (json.dumps(problem.to_dict(), sort_keys=True), tuple(sorted(kw.items())))
         if key not in _OPTIMISED:
             _OPTIMISED[key] = real(problem, **kw)

@@ -329,6 +329,11 @@ def test_design_optimize_table_output_and_json(tmp_path, capsys, reuse_optimize)
     assert cli.main(["design", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["success"] and res["design"]["certificate"]["valid"]
+    # a target the NLP's design already reaches: that design, certified in full
+    assert cli.main(["design", "--target-mm", "0.3", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["success"] and res["design"]["certificate"]["valid"]
+    assert res["design"]["certificate"]["half_width_mm"] >= 0.3
 
 
 def test_design_both_compare_and_map(capsys, reuse_optimize):
@@ -346,7 +351,7 @@ def test_design_both_compare_and_map(capsys, reuse_optimize):
 
 
 @pytest.mark.parametrize("argv", [["design", "--k", "0"], ["design", "nope"],
-                                  ["design", "--top", "-1"]])
+                                  ["design", "--top", "-1"], ["design", "--target-mm", "0"]])
 def test_design_bad_input_exits_2(argv, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()

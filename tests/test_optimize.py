@@ -207,6 +207,27 @@ def test_bad_input_is_a_one_line_error(fig11):
     for bad in (0, 2.5, True):
         with pytest.raises(GripAlignError, match="seed_k"):
             optimize_design(fig11, seed_k=bad)
+    for bad in (0, -1.0, True, "2"):
+        with pytest.raises(GripAlignError, match="target_mm"):
+            optimize_design(fig11, target_mm=bad)
+
+
+def test_target_stops_the_search_once_reached(fig11, opt11, monkeypatch):
+    """A target below what the NLP's design reaches: no polish, no second start, and the
+    design is still certified in full (its window can exceed the target)."""
+    import gripalign_opt.optimize as om
+
+    def never(*args, **kwargs):
+        raise AssertionError("the search went on past the target")
+
+    monkeypatch.setattr(om, "_search", never)
+    monkeypatch.setattr(om, "_sampler_seed", never)
+    res = optimize_design(fig11, target_mm=0.3)
+    assert res.success and res.stats.polish_rounds == 0 and res.stats.start == "NLP"
+    c = certify(fig11, res.design)
+    assert c.valid and c.half_width_mm >= 0.3
+    assert c.offset_window_mm == res.design.certificate.offset_window_mm
+    assert res.half_width_mm <= opt11.half_width_mm + 1e-9
 
 
 def test_pareto_front_is_certified_and_non_dominated(fig11, opt11):
@@ -262,10 +283,12 @@ RACE_SEED, RACE_PARTS = 20261213, 30
 def test_random_part_race(i):
     """Fixed seed, 30 random parts, one test each (so xdist spreads them): the optimiser
     finds a design whenever the sampler at k = 6 does, and its window is at least the best
-    sampled one (to 0.02 mm: two window lattice steps), half-widths capped at RACE_CAP_MM."""
+    sampled one (to 0.02 mm: two window lattice steps), half-widths capped at RACE_CAP_MM
+    (the sampler's windows scanned only as far as that can fail)."""
     from gripalign_opt._random import random_part_race
 
-    _, s_ok, s_hw, o_ok, o_hw, msg = random_part_race(RACE_SEED, i, k=6, cap_mm=RACE_CAP_MM)
+    _, s_ok, s_hw, o_ok, o_hw, msg = random_part_race(RACE_SEED, i, k=6, cap_mm=RACE_CAP_MM,
+                                                      tol_mm=0.02)
     if s_ok:
         assert o_ok, f"part {i}: the sampler found designs, the optimiser: {msg}"
     if not o_ok:
