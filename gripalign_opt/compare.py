@@ -8,7 +8,7 @@ from typing import Any, Sequence
 
 from .design import Design
 from .errors import GripAlignError
-from .optimize import optimize_design
+from .optimize import OptimizeResult, _task_key, optimize_design
 from .problem import Problem
 from .sampler import sample_designs
 
@@ -78,7 +78,8 @@ def _row(method: str, k: int | None, n: int, design: Design | None, t: float) ->
 
 
 def compare(problem: Problem, ks: Sequence[int] = (5, 10, 20, 40), *,
-            progress: bool | None = None) -> Comparison:
+            result: OptimizeResult | None = None, progress: bool | None = None
+            ) -> Comparison:
     """The optimised design against the best sampled design at each ``k``.
 
     Every design is judged by the same certificate (``certify``); the sampler ranks its
@@ -90,6 +91,9 @@ def compare(problem: Problem, ks: Sequence[int] = (5, 10, 20, 40), *,
     problem : Problem
     ks : sequence of int
         Sample points per edge for the sampler runs (k = 40 takes minutes on a 5-vertex part).
+    result : OptimizeResult, optional
+        An :func:`optimize_design` result for ``problem``, to compare instead of a new run
+        (its time is the one it took, ``result.stats.time_s``).
     progress : bool, optional
         Progress bars of the sampler runs.
 
@@ -101,10 +105,13 @@ def compare(problem: Problem, ks: Sequence[int] = (5, 10, 20, 40), *,
     for k in ks:
         if not (isinstance(k, int) and k >= 1):
             raise GripAlignError(f"ks: each k must be an integer >= 1, got {k!r}")
+    if result is not None and not (isinstance(result, OptimizeResult) and (
+            result.design is None or _task_key(result.design.problem) == _task_key(problem))):
+        raise GripAlignError("result: expected an optimize_design result for this problem")
     t0 = time.perf_counter()
-    res = optimize_design(problem)
-    rows = [_row("optimise", None, 1 if res.success else 0, res.design,
-                 time.perf_counter() - t0)]
+    res = optimize_design(problem) if result is None else result
+    t_opt = time.perf_counter() - t0 if result is None else res.stats.time_s
+    rows = [_row("optimise", None, 1 if res.success else 0, res.design, t_opt)]
     for k in ks:
         t0 = time.perf_counter()
         sres = sample_designs(problem, k, progress=progress)

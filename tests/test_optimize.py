@@ -244,11 +244,14 @@ def test_pareto_front_is_certified_and_non_dominated(fig11, opt11):
     assert pf.closure_margin.max() >= opt11.design.certificate.closure_margin - 1e-9
 
 
-def test_compare_table(fig11):
-    cmp_ = compare(fig11, ks=(3,), progress=False)
+def test_compare_table(fig11, opt11):
+    cmp_ = compare(fig11, ks=(3,), result=opt11, progress=False)
     assert [r.method for r in cmp_.rows] == ["optimise", "sample"]
     opt, smp = cmp_.rows
+    assert opt.half_width_mm == opt11.half_width_mm and opt.time_s == opt11.stats.time_s
     assert opt.half_width_mm >= smp.half_width_mm
+    with pytest.raises(GripAlignError, match="result"):
+        compare(load_problem("lever"), ks=(3,), result=opt11)
     t = cmp_.table()
     assert "optimised / sampled k=3" in t and "half-width" in t
 
