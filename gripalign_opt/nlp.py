@@ -45,13 +45,16 @@ class Branch:
     """Contact edges at theta_d (0-based): A and B visible, B' invisible; A' is on e_n.
 
     ``sigma`` is the common sign of the signed minors of the wrench matrix in form closure
-    with these edges (``closure.signed_minors``).
+    with these edges (``closure.signed_minors``).  ``catch``: the model variant with the
+    rows "B' catches the part by theta_d + tol" on the raised copies (the NLP is solved
+    with and without them, formulations/robust_design.md).
     """
 
     e_A: int
     e_B: int
     e_B_prime: int
     sigma: int = 1
+    catch: bool = True
 
 
 @dataclass(frozen=True)
@@ -279,6 +282,7 @@ class HeightsNLP:
         TC = opti.parameter(J * R)
         PA, PB, PBp = (opti.parameter(9) for _ in range(3))
         sigma = opti.parameter()
+        catch = opti.parameter()
         x0 = opti.parameter(4)
         s0 = opti.parameter()
         td = p.theta_d
@@ -410,6 +414,19 @@ class HeightsNLP:
                 both = cs.vertcat(gB_hi + 1e3 * SF[jc, k], gBp_hi + 1e3 * SF[J + jc, k])
                 row = row + SE[jc * K + k] * (-m + _lse(-b * both) / b - math.log(2) / b)
             add(row, f"fixturing contact within the tolerance, copy {c:+.2f}")
+        # raised copies: where A leaves as B touches, only B' can catch the part, and the
+        # certificate counts it caught only if B' meets it (P on the table) by theta_top
+        # (formulations/offset_response.md, 5d); asked of every raised copy, because which
+        # tip leaves is decided by path forces that the NLP does not model
+        kt = K - 1
+        for jc, c in enumerate(COPIES):
+            if c <= 0:
+                continue
+            hAp_, hBp_ = dAp + c * s, dBp + c * s
+            gBp_hi = smax(XLc[kt], KLc[kt], hBp_) - knc[kt] * hAp_ - x_ApBp
+            above = SF[J + jc, kt]
+            row = (1 - above) * (-m - gBp_hi) + above * (self._top_c[kt] - hBp_ - m)
+            add(catch * row + (1 - catch), f"B' catches the part by theta_d + tol, copy {c:+.2f}")
         # --- trust region around the branch point
         n_model = len(names)
         self.row_names = tuple(names)
@@ -427,7 +444,7 @@ class HeightsNLP:
         opti.solver("ipopt", opts)
         self._opti = opti
         # one solver Function, expanded to SX once; the solves below only call it
-        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, SE, sigma]
+        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, SE, sigma, catch]
         self._fun = opti.to_function("robust_heights", args, [d, s])
         self._fun_args, self._fun_lb = (args, [d, s]), None
         self._opts = opts
@@ -644,7 +661,7 @@ class HeightsNLP:
         p = self.problem
         pars = [_edge_params(p, p.theta_d, e) for e in (branch.e_A, branch.e_B, branch.e_B_prime)]
         return (x, s, rows[0].ravel(), rows[1].ravel(), rows[2].ravel(), *pars, x, s, *sel[:4],
-                float(branch.sigma))
+                float(branch.sigma), float(branch.catch))
 
     def rows_hold(self, X: np.ndarray, s: float, branch: Branch, *, tol: float = 1e-7
                   ) -> np.ndarray:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -606,6 +606,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             ready, deferred = [[(q.heights, b, 0.0)] for q, b in failed], []
         deferred.sort(key=lambda t: -t[0])
         solved: dict[tuple[bytes, Branch], NLPSolution] = {}
+        origin: dict[int, np.ndarray] = {}      # the start of each solution
 
         def run(x0: np.ndarray, br: Branch) -> NLPSolution:
             nonlocal n_starts, iters, outer
@@ -615,6 +616,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             n_starts += 1
             t0 = time.perf_counter()
             sol = solved[key] = nlp.solve(x0, br)
+            origin[id(sol)] = x0
             timers["nlp"] += time.perf_counter() - t0
             iters += sol.iterations
             outer += sol.outer
@@ -660,8 +662,19 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                    "tips within the orientation tolerance, from any start")
             break
         sols.sort(key=lambda t: -t[0].s)
+        if refine == 0:
+            # the model without the catch rows, from the starts of the two best solutions:
+            # where A stays on after the first contact the part needs no catching, and
+            # those rows can cost half-width (formulations/robust_design.md, "Catching")
+            loose = [(origin[id(q)], replace(b, catch=False)) for q, b in sols[:2]]
+            loose = [(run(x0, b), b) for x0, b in loose]
+            loose = [(q, b) for q, b in loose if q.success]
+            loose.sort(key=lambda t: -t[0].s)
+        else:
+            loose = []
+        judge = sols + loose if keep_candidates else sols[:3] + loose[:2]
         judged: list[tuple[Design, Certificate, NLPSolution, Branch]] = []
-        for sol, br in sols if keep_candidates else sols[:4]:
+        for sol, br in judge:
             s_eff = max(sol.s - window_slack_mm, 0.0)
             t0 = time.perf_counter()
             x, lp_status, _ = _with_best_closure(problem, nlp, sol.heights, s_eff, br)

@@ -149,15 +149,37 @@ def _stall_half_width(problem, designs):
     return np.minimum(-lo, hi)
 
 
-def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11, opt11_nlp):
+@pytest.fixture(scope="module")
+def loose11(fig11, opt11_nlp):
+    """The NLP's optimum without the catch rows (``Branch.catch=False``: the stall rule's
+    model alone) on the returned design's branch, from the optimiser's first start there."""
+    from dataclasses import replace
+
+    from gripalign_opt.optimize import _edges_at_theta_d, _fixture_start, _nlp_for, _toppling_starts
+
+    nlp, _ = _nlp_for(fig11, opt11_nlp.stats.theta_grid, opt11_nlp.stats.margin_mm)
+    br = replace(opt11_nlp.branch, catch=False)
+    starts, _ = _toppling_starts(fig11, nlp, _edges_at_theta_d(fig11)[0])
+    hA, hAp = starts[br.e_A][0]
+    x0, _, _ = _fixture_start(nlp, np.array([hA, hAp, 0.0, 0.0]), br)
+    sol = nlp.solve(x0, br)
+    assert sol.success
+    return Design.from_heights(fig11, *sol.heights), sol
+
+
+def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11, opt11_nlp, loose11):
     assert opt11.success and opt11.design.certificate.valid
     # an independent re-judgement at half the theta step
     c = certify(fig11, opt11.design, resolution_deg=0.025)
     assert c.valid
     assert abs(c.half_width_mm - opt11.half_width_mm) <= 0.011
-    # the NLP's claim holds up in the exact judge of the rule it models (to the lattice)
+    # the NLP's claim holds up in the exact judge of the rule it models (to the lattice),
+    # with the catch rows (the design returned) and without them
     hw = _stall_half_width(fig11, [opt11_nlp.design])[0]
     assert hw >= opt11_nlp.s_nlp_mm - 0.011
+    d_loose, sol_loose = loose11
+    hw = _stall_half_width(fig11, [d_loose])[0]
+    assert hw >= sol_loose.s - 0.011
     for k in (5, 10):
         res = sample_designs(fig11, k, rank=False, progress=False)
         assert hw >= _stall_half_width(fig11, res.designs).max()
