@@ -19,6 +19,10 @@ Three non-smooth pieces are treated deliberately:
   at most ``ln(m) / beta`` and of known sign; margins larger than that make the rows that
   matter conservative.
 
+The raised copies also carry a row asking B' to catch the part by theta_d + tol (in case A
+leaves after the first contact, which the certificate follows and the NLP does not); it is
+conservative, so the optimiser solves the NLP with and without it (``Branch.catch``).
+
 Everything the NLP decides is judged afterwards by :func:`gripalign_opt.certify`.
 """
 
