@@ -289,7 +289,8 @@ def _sampler_vs_optimizer(problem, k):
 def test_embedded_parts_agree_with_the_sampler_at_k20(name):
     p = load_problem(name)
     s = sample_designs(p, 20, rank=False, progress=False)
-    o = optimize_design(p)
+    # whether a design exists is settled before the polish (it only widens a found design)
+    o = optimize_design(p, polish=False)
     if s.success:
         assert o.success, o.message
     if not o.success:
