@@ -404,6 +404,7 @@ class HeightsNLP:
         knc = Vc[:, -1, 0] / Vc[:, -1, 1]
         errR = np.log(np.maximum((XRc < _BIG / 2).sum(1), 1)) / b
         self._top_c = Vc[:, :, 1].max(axis=1)
+        gBp_top: dict[int, Any] = {}      # B' gap bound at theta_top per raised copy
         for jc, c in enumerate(COPIES):
             if c == 0:
                 continue    # the nominal design meets both tips at theta_d by construction
@@ -414,6 +415,8 @@ class HeightsNLP:
                 gB_hi = (smin(XRc[k], KRc[k], hA_) + errR[k] + x_AB
                          - smin(XRc[k], KRc[k], hB_))
                 gBp_hi = smax(XLc[k], KLc[k], hBp_) - knc[k] * hAp_ - x_ApBp
+                if k == K - 1 and c > 0:
+                    gBp_top[jc] = gBp_hi
                 # a tip above the part cannot be the one that stops it
                 both = cs.vertcat(gB_hi + 1e3 * SF[jc, k], gBp_hi + 1e3 * SF[J + jc, k])
                 row = row + SE[jc * K + k] * (-m + _lse(-b * both) / b - math.log(2) / b)
@@ -422,14 +425,10 @@ class HeightsNLP:
         # certificate counts it caught only if B' meets it (P on the table) by theta_top
         # (formulations/offset_response.md, 5d); asked of every raised copy, because which
         # tip leaves is decided by path forces that the NLP does not model
-        kt = K - 1
-        for jc, c in enumerate(COPIES):
-            if c <= 0:
-                continue
-            hAp_, hBp_ = dAp + c * s, dBp + c * s
-            gBp_hi = smax(XLc[kt], KLc[kt], hBp_) - knc[kt] * hAp_ - x_ApBp
-            above = SF[J + jc, kt]
-            row = (1 - above) * (-m - gBp_hi) + above * (self._top_c[kt] - hBp_ - m)
+        for jc, gBp_hi in gBp_top.items():
+            c = COPIES[jc]
+            above = SF[J + jc, K - 1]
+            row = (1 - above) * (-m - gBp_hi) + above * (self._top_c[K - 1] - dBp - c * s - m)
             add(catch * row + (1 - catch), f"B' catches the part by theta_d + tol, copy {c:+.2f}")
         # --- trust region around the branch point
         n_model = len(names)
