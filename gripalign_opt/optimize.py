@@ -370,8 +370,9 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             ) -> tuple[Design, int, float, tuple[float, float]]:
     """The polish's pattern search from a valid design with the given window (mm).
     The windows of a round are scanned only a little beyond the best half-width (enough
-    to rank them) and never beyond ``target_mm``, where the search stops.  Returns the best design (certified without a window), the number of
-    improving rounds, its half-width and window as scanned (mm)."""
+    to rank them) and never beyond ``target_mm``, where the search stops.  Returns the
+    best design (certified without a window), the number of improving rounds, its
+    half-width and window as scanned (mm)."""
     best, c0 = design, design.certificate
     lo, hi = window
     best_key = (max(0.0, min(-lo, hi)), c0.margin_mm, c0.closure_margin)
@@ -623,6 +624,10 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             statuses.append(sol.status)
             return sol
 
+        def promised() -> bool:
+            """An NLP solution already promises the target half-width."""
+            return bool(sols) and max(q.s for q, _ in sols) >= target
+
         if refine == 0:
             # the least violated start, to say what rules designs out if all fail
             first = ready[0] if ready else (deferred[0][1] if deferred else None)
@@ -630,8 +635,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         for group in (ready, [a for _, a in deferred]):
             rest: list[tuple[float, list[tuple[np.ndarray, Branch, float]]]] = []
             for alts in group:
-                if sols and max(q.s for q, _ in sols) >= target:
-                    break    # the NLP already promises what was asked for
+                if promised():
+                    break
                 for i, (x0, br, _) in enumerate(alts):  # fallback pairs until one succeeds
                     sol = run(x0, br)
                     if sol.success:
@@ -642,7 +647,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             # NLP is local, and another basin of one branch can be far better
             # (many_vertices: 1.77 mm from the first pair, 2.9 mm from the third)
             rest.sort(key=lambda t: -t[0])
-            if sols and max(q.s for q, _ in sols) >= target:
+            if promised():
                 rest = []
             for _, more in rest[:2]:
                 for x0, br, w0 in more:
