@@ -90,19 +90,17 @@ def random_design(problem: Problem, rng: np.random.Generator) -> Design:
     return Design.from_points(problem, pts, method="random")
 
 
-def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None,
-                     tol_mm: float = 0.0) -> tuple[int, bool, float, bool, float, str]:
+def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None
+                     ) -> tuple[int, bool, float, bool, float, str]:
     """Part ``i`` of the sequence ``random_problem(default_rng(seed))``: the sampler at ``k``
     against the optimiser.  Returns (i, sampler found, its best half-width, optimiser found,
     its half-width, its message).
 
-    With ``cap_mm`` the half-widths are min(half-width, cap_mm), the optimiser is asked
-    for no more (``target_mm``), and the sampler's windows
-    are scanned only as far as the race can be lost: to the optimiser's half-width plus
-    ``tol_mm`` and one lattice step, or not at all when the optimiser reached the cap.  The
-    sampled half-width returned is then the best one up to that limit, which is enough to
-    decide ``optimised >= sampled - tol_mm`` exactly (a window of many mm costs a long scan
-    and says nothing more about the race).  A top-level function, for process pools.
+    With ``cap_mm`` the half-widths are min(half-width, cap_mm): every sampled window is
+    scanned up to the cap, and the optimiser is asked for the sampler's best half-width
+    (``target_mm``), where the race is decided; the design it returns is certified in full
+    all the same.  A window of many mm costs a long scan and says nothing more about the
+    race.  A top-level function, for process pools.
     """
     from .offset import LATTICE_MM, half_width_batch
     from .optimize import optimize_design
@@ -112,17 +110,14 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     for _ in range(i + 1):
         p = random_problem(rng)
     s = sample_designs(p, k, rank=cap_mm is None, progress=False)
-    o = optimize_design(p, target_mm=cap_mm)
     if cap_mm is None:
+        o = optimize_design(p)
         s_hw = s.best.certificate.half_width_mm if s.success else 0.0
         return (i, s.success, s_hw, o.success, o.half_width_mm, o.message)
-    o_hw = min(o.half_width_mm, cap_mm)
-    limit = min(cap_mm, o_hw + tol_mm + LATTICE_MM)
     s_hw = 0.0
-    if s.success and o_hw < cap_mm:
+    if s.success:
         ds = list(s.designs)
-        s_hw = float(np.max(half_width_batch(p, ds, max_mm=limit,
+        s_hw = float(np.max(half_width_batch(p, ds, max_mm=cap_mm,
                                              closure_ok=np.ones(len(ds), dtype=bool))))
-    elif s.success:
-        s_hw = limit    # not scanned: no sampled half-width can exceed the cap
-    return (i, s.success, s_hw, o.success, o_hw, o.message)
+    o = optimize_design(p, target_mm=max(s_hw, LATTICE_MM))
+    return (i, s.success, s_hw, o.success, min(o.half_width_mm, cap_mm), o.message)

@@ -331,8 +331,8 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     Parameters
     ----------
     quick : bool
-        A small run (k = 3 and 5, naive at k = 5, n-growth at k = 3): well under a minute,
-        for tests.  With ``quick`` the default ``ks`` becomes (3, 5).
+        A small run (k = 3 and 5, naive at k = 5, n-growth at k = 3, one optimiser call): well
+        under a minute, for tests.  With ``quick`` the default ``ks`` becomes (3, 5).
     ks : sequence of int
         Sample points per edge for the scaling runs on fig11; the largest is also run on
         many_vertices.
@@ -629,16 +629,19 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     r_cold = optimize_design(p_cold)
     t_cold = time.perf_counter() - t0
     warm = []
-    for _ in range(1 if quick else 3):
+    r_warm = r_cold
+    for _ in range(0 if quick else 3):  # quick: the first call stands for the repeats too
         t0 = time.perf_counter()
         r_warm = optimize_design(p_cold)
         warm.append(time.perf_counter() - t0)
-    t_opt = min(warm)
+    t_opt = min(warm) if warm else t_cold
     hw = r_cold.half_width_mm if r_cold.success else 0.0
     st = r_warm.stats
+    rep = (f"repeat calls best of {len(warm)} {t_opt:.2f} s" if warm else
+           "no repeat calls (quick: 'repeat' below is the first call)")
     say(f"  optimiser: half-width {hw:.3f} mm, window {r_cold.offset_window_mm}; first call "
         f"{t_cold:.2f} s (builds the NLP for the part, {r_cold.stats.build_s:.2f} s of it), "
-        f"repeat calls best of {len(warm)} {t_opt:.2f} s (NLP {st.nlp_s:.2f} s, closure LP "
+        f"{rep} (NLP {st.nlp_s:.2f} s, closure LP "
         f"{st.lp_s:.2f} s, certificate {st.certify_s:.2f} s, polish {st.polish_s:.2f} s, "
         f"second start {st.seed_s:.2f} s; {st.starts} starts; returned: {st.start}'s)")
     rows_o = []

@@ -307,9 +307,13 @@ def _closes(problem, pts, a, ap, b, bp) -> bool:
 
 
 def _candidate_ok(problem: Problem, pts: dict[str, _Points], a: int, ap: int, b: int, bp: int,
-                  theta: np.ndarray, fr: np.ndarray) -> bool:
-    """The sampler's verdict on one sampled four-tip candidate (the naive stages)."""
-    return (_TopplingFunction(problem, pts["A_prime"].z[ap], theta, fr).admits(pts["A"].z[a])
+                  theta: np.ndarray, fr: np.ndarray,
+                  top: _TopplingFunction | None = None) -> bool:
+    """The sampler's verdict on one sampled four-tip candidate (the naive stages).  ``top``:
+    the toppling function of A' ``ap`` on ``theta``, ``fr``, when the caller has it."""
+    if top is None:
+        top = _TopplingFunction(problem, pts["A_prime"].z[ap], theta, fr)
+    return (top.admits(pts["A"].z[a])
             and _fixture_ok(problem, pts["A"], pts["B"], a, b, "right", theta)
             and _fixture_ok(problem, pts["A_prime"], pts["B_prime"], ap, bp, "left", theta)
             and _closes(problem, pts, a, ap, b, bp))

@@ -310,11 +310,10 @@ def test_random_part_race(i):
     """Fixed seed, 30 random parts, one test each (so xdist spreads them): the optimiser
     finds a design whenever the sampler at k = 6 does, and its window is at least the best
     sampled one (to 0.02 mm: two window lattice steps), half-widths capped at RACE_CAP_MM
-    (the sampler's windows scanned only as far as that can fail)."""
+    (the optimiser asked for the sampler's best, and no more)."""
     from gripalign_opt._random import random_part_race
 
-    _, s_ok, s_hw, o_ok, o_hw, msg = random_part_race(RACE_SEED, i, k=6, cap_mm=RACE_CAP_MM,
-                                                      tol_mm=0.02)
+    _, s_ok, s_hw, o_ok, o_hw, msg = random_part_race(RACE_SEED, i, k=6, cap_mm=RACE_CAP_MM)
     if s_ok:
         assert o_ok, f"part {i}: the sampler found designs, the optimiser: {msg}"
     if not o_ok:

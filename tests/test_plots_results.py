@@ -104,12 +104,19 @@ def test_cli_plot_result_kinds(tmp_path, capsys, reuse_optimize):
     assert main(["plot", "success", str(dj), str(dj), "--trials", "1", "--offsets", "0", "0",
                  "1", "--processes", "1", "-o", str(out)]) == 0
     assert "2: paper" in capsys.readouterr().out
+
+
+def test_cli_plot_pareto_and_map(tmp_path, reuse_optimize):
     out = tmp_path / "p.svg"
     assert main(["plot", "pareto", "fig11", "--n", "2", "-o", str(out)]) == 0
     assert out.read_bytes().startswith(b"<?xml")
     out_map = tmp_path / "m.pdf"
     assert main(["plot", "map", "fig11", "--n", "1", "-o", str(out_map)]) == 0
     assert out_map.read_bytes()[:4] == b"%PDF"
+
+
+def test_cli_plot_animate_and_errors(tmp_path, capsys):
+    out = tmp_path / "s.png"
     gif = tmp_path / "a.gif"
     assert main(["plot", "animate", "--example", "fig12", "-o", str(gif)]) == 0
     from PIL import Image

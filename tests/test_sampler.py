@@ -6,7 +6,8 @@ import pytest
 from gripalign_opt import certify, load_problem
 from gripalign_opt._random import random_problem
 from gripalign_opt.offset import theta_grid
-from gripalign_opt.sampler import _candidate_ok, _design, sample_designs, sample_points
+from gripalign_opt.sampler import (_candidate_ok, _design, _TopplingFunction, sample_designs,
+                                   sample_points)
 
 ROLES = ("A", "A_prime", "B", "B_prime")
 
@@ -65,6 +66,7 @@ def test_sampler_verdict_equals_certify_on_500_candidates():
         sols = sample_designs(p, 6, rank=False, progress=False).designs
         # half of the draws from the solutions, half uniformly (mostly rejects)
         index = {(_key(d)): d for d in sols}
+        tops = {}
         for j in range(100):
             if j % 2 == 0 and sols:
                 d = sols[int(rng.integers(len(sols)))]
@@ -73,7 +75,9 @@ def test_sampler_verdict_equals_certify_on_500_candidates():
             else:
                 idx = [int(rng.integers(len(pts[r]))) for r in ROLES]
             a, ap, b, bp = idx
-            verdict = _candidate_ok(p, pts, a, ap, b, bp, theta, fr)
+            if ap not in tops:  # one toppling function per A' height, as the paper builds
+                tops[ap] = _TopplingFunction(p, pts["A_prime"].z[ap], theta, fr)
+            verdict = _candidate_ok(p, pts, a, ap, b, bp, theta, fr, top=tops[ap])
             d = _design(p, pts, a, ap, b, bp, "test")
             assert certify(p, d, window=False).valid == verdict
             assert (_key(d) in index) == verdict
