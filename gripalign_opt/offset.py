@@ -612,11 +612,14 @@ class _WindowEngine:
     def aligned(self, rows: np.ndarray, js: np.ndarray) -> np.ndarray:
         return self.evaluate(rows, js)[0] == _CODE[ALIGNED]
 
-    def windows(self, max_mm: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(lo, hi)`` in mm: the lattice interval of aligned offsets around 0."""
+    def windows(self, max_mm: float, rows: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` in mm: the lattice interval of aligned offsets around 0, for the
+        designs ``rows`` (default all; the others get (0, 0))."""
         N = self.H0.shape[0]
         jmax = int(max_mm / LATTICE_MM)
-        ok0 = self.aligned(np.arange(N), np.zeros(N, dtype=int))
+        ok0 = self._aligned_at_0(rows)
+        n_rows = N if rows is None else len(rows)
         out = []
         for sign in (-1, 1):
             last = np.zeros(N, dtype=int)      # last aligned lattice index (in steps of sign)
@@ -624,7 +627,7 @@ class _WindowEngine:
             alive = np.flatnonzero(ok0)
             m = 1
             # coarse steps a block at a time: one call for many offsets shares the work
-            block = max(1, 64 // N)
+            block = max(1, 64 // max(n_rows, 1))
             while alive.size and m * _COARSE <= jmax:
                 ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
                 rr = np.repeat(alive, ms.size)
@@ -660,19 +663,35 @@ class _WindowEngine:
         return a
 
 
-    def half_widths(self, max_mm: float) -> np.ndarray:
+    def _aligned_at_0(self, rows: np.ndarray | None) -> np.ndarray:
+        """Aligned at offset 0, bool (N,); False outside ``rows`` (None: all designs)."""
+        N = self.H0.shape[0]
+        rows = np.arange(N) if rows is None else np.asarray(rows, dtype=int)
+        ok0 = np.zeros(N, dtype=bool)
+        ok0[rows] = self.aligned(rows, np.zeros(rows.size, dtype=int))
+        return ok0
+
+    def aligned_both_ways(self, j: int) -> np.ndarray:
+        """Whether each design is aligned at both lattice offsets ``+-j``, bool (N,)."""
+        N = self.H0.shape[0]
+        al = self.aligned(np.repeat(np.arange(N), 2), np.tile(np.array([-j, j]), N))
+        return al.reshape(N, 2).all(axis=1)
+
+    def half_widths(self, max_mm: float, rows: np.ndarray | None = None) -> np.ndarray:
         """``max(0, min(-lo, hi))`` of :meth:`windows` (mm), the same numbers for less
         work: both sides are scanned together, and only the side(s) that fail first are
-        bisected (the other end lies beyond that coarse step, so it cannot be nearer)."""
+        bisected (the other end lies beyond that coarse step, so it cannot be nearer).
+        ``rows``: only these designs (default all; the others get 0)."""
         N = self.H0.shape[0]
         jmax = int(max_mm / LATTICE_MM)
-        ok0 = self.aligned(np.arange(N), np.zeros(N, dtype=int))
+        ok0 = self._aligned_at_0(rows)
+        n_rows = N if rows is None else len(rows)
         last = np.zeros(N, dtype=int)              # last coarse index aligned on both sides
         fail_m = np.zeros(N, dtype=int)            # first coarse index where a side fails
         fail_side = np.zeros((N, 2), dtype=bool)   # (minus, plus) side fails there
         alive = np.flatnonzero(ok0)
         m = 1
-        block = max(1, 32 // N)
+        block = max(1, 32 // max(n_rows, 1))
         while alive.size and m * _COARSE <= jmax:
             ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
             js = np.concatenate([-ms, ms]) * _COARSE
@@ -722,6 +741,15 @@ def half_width_batch(problem: Problem, designs: list[Design], *,
     end of each window (what ranking needs); arguments as there."""
     H0, O, ok = _design_arrays(designs, closure_ok)
     return _half_width_arrays(problem, H0, O, ok, max_mm=max_mm)
+
+
+def _engine(problem: Problem, designs: list[Design], closure_ok: np.ndarray | None = None
+            ) -> _WindowEngine:
+    """A window engine for many designs of one problem (default grid and friction), for a
+    caller that asks it several questions (verdicts at offsets, half-widths, windows)
+    sharing its caches."""
+    H0, O, ok = _design_arrays(designs, closure_ok)
+    return _WindowEngine(problem, H0, O, ok, DEFAULT_RESOLUTION_DEG, problem.friction.grid())
 
 
 def _design_arrays(designs: list[Design], closure_ok: np.ndarray | None

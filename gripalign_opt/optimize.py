@@ -38,8 +38,7 @@ from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import (LATTICE_MM, half_width_batch, offset_response, theta_grid,
-                     window_batch)
+from .offset import LATTICE_MM, _engine, half_width_batch, theta_grid
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -393,21 +392,25 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             certs = certify_many(problem, cands, window=False)
             # a window wider than the best is aligned just beyond both of its ends: two
             # offset responses rule most candidates out before any window scan
-            edge = best_key[0] + LATTICE_MM
-            ok = [(d, c) for d, c in zip(cands, certs) if c.valid
-                  and offset_response(problem, d, edge).aligned
-                  and offset_response(problem, d, -edge).aligned]
+            ok = [(d, c) for d, c in zip(cands, certs) if c.valid]
             if not ok:
                 break
+            # one window engine for the round's questions: they share its caches
+            eng = _engine(problem, [d for d, _ in ok], np.ones(len(ok), dtype=bool))
+            rows = np.flatnonzero(eng.aligned_both_ways(int(round(best_key[0] / LATTICE_MM))
+                                                        + 1))
+            if not rows.size:
+                break
             cap = min(best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5, target_mm)
-            hws = _half_widths(problem, [d for d, _ in ok], cap)
-            keys = [(float(h), c.margin_mm, c.closure_margin) for h, (_, c) in zip(hws, ok)]
-            j = max(range(len(ok)), key=lambda i: keys[i])
+            hws = eng.half_widths(cap, rows)
+            keys = {int(i): (float(hws[i]), ok[i][1].margin_mm, ok[i][1].closure_margin)
+                    for i in rows}
+            j = max(keys, key=lambda i: keys[i])
             if not keys[j][0] > best_key[0] + 1e-9:
                 break
-            wl, wh = window_batch(problem, [ok[j][0]], max_mm=cap)  # the winner's ends
+            wl, wh = eng.windows(cap, np.array([j]))  # the winner's ends
             best, best_key, (lo, hi) = ok[j][0].with_certificate(ok[j][1]), keys[j], \
-                (float(wl[0]), float(wh[0]))
+                (float(wl[j]), float(wh[j]))
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1
     return best, rounds, best_key[0], (lo, hi)
@@ -447,14 +450,15 @@ def _sampler_seed(problem: Problem, k: int, cap_mm: float
     if not res.success:
         return None
     ds = list(res.designs)
-    hws = _half_widths(problem, ds, cap_mm)
+    eng = _engine(problem, ds, np.ones(len(ds), dtype=bool))
+    hws = eng.half_widths(cap_mm)
     key = [(float(h), d.certificate.margin_mm, d.certificate.closure_margin)
            for h, d in zip(hws, ds)]
     j = max(range(len(ds)), key=lambda i: key[i])
     if key[j][0] <= 0:
         return None
-    wl, wh = window_batch(problem, [ds[j]], max_mm=cap_mm, closure_ok=np.ones(1, dtype=bool))
-    return ds[j], (float(wl[0]), float(wh[0]))
+    wl, wh = eng.windows(cap_mm, np.array([j]))
+    return ds[j], (float(wl[j]), float(wh[j]))
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:

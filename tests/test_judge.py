@@ -236,3 +236,26 @@ def test_one_pass_table_equals_two_calls_of_the_pieces():
                     assert np.array_equal(a, b, equal_nan=True)
                 n_direct += int(tab.direct.sum())
     assert n_direct > 0
+
+
+def test_engine_rows_and_both_ways_match_the_full_scans():
+    """The window engine asked about some designs only (the polish's round) gives the
+    numbers of the full scans for those designs, and its verdict at +-j offsets is
+    offset_response's."""
+    from gripalign_opt.offset import _engine, half_width_batch, offset_response, window_batch
+
+    p = load_problem("fig11")
+    ds = list(S.sample_designs(p, 4, rank=False, progress=False).designs)
+    rows = np.arange(0, len(ds), 3)
+    eng = _engine(p, ds)
+    hw = eng.half_widths(2.0, rows)
+    lo, hi = eng.windows(2.0, rows)
+    full_hw = half_width_batch(p, ds, max_mm=2.0)
+    full_lo, full_hi = window_batch(p, ds, max_mm=2.0)
+    assert np.array_equal(hw[rows], full_hw[rows]) and np.all(hw[np.setdiff1d(
+        np.arange(len(ds)), rows)] == 0)
+    assert np.array_equal(lo[rows], full_lo[rows]) and np.array_equal(hi[rows], full_hi[rows])
+    both = _engine(p, ds).aligned_both_ways(60)
+    expect = [offset_response(p, d, 0.3).aligned and offset_response(p, d, -0.3).aligned
+              for d in ds]
+    assert list(both) == expect and 0 < sum(expect) < len(ds)
