@@ -5,7 +5,6 @@ timeout only stops a hung kernel, it is not a performance check."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest

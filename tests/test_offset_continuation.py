@@ -124,7 +124,6 @@ def _brute_forces(problem, design, delta, s, ds, theta, thetan, mu):
         f = n_in + mu * np.sign(np.dot(b1 - b0, ub)) * u
         r = q - [0, lift]                       # moment arm about P
         cols.append([f[0], f[1], r[0] * f[1] - r[1] * f[0]])
-    g = _posed(problem, th, 0.0)                # only for the COM
     c, si = math.cos(th), math.sin(th)
     com = np.array([[c, -si], [si, c]]) @ problem.com
     return np.linalg.solve(np.array(cols).T, [0.0, 1.0, com[0]])
