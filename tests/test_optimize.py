@@ -19,8 +19,8 @@ from gripalign_opt.toppling import toppling_slacks_grid
 
 
 @pytest.fixture(scope="module")
-def opt11(fig11):
-    return optimize_design(fig11)
+def opt11(fig11_optimum):
+    return fig11_optimum
 
 
 @pytest.fixture(scope="module")

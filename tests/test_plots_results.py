@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from gripalign_opt import (alignability_map, certify, example_design, load_problem,
-                           optimize_design, pareto_front, plots)
+                           pareto_front, plots)
 from gripalign_opt.cli import main
 from gripalign_opt.sim.sweep import sweep
 
@@ -28,8 +28,8 @@ def fig11():
 
 
 @pytest.fixture(scope="module")
-def front(fig11):
-    return pareto_front(fig11, optimize_design(fig11), n=3)
+def front(fig11, fig11_optimum):
+    return pareto_front(fig11, fig11_optimum, n=3)
 
 
 def test_pareto_front_figure(front, tmp_path):
