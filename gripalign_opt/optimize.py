@@ -416,6 +416,34 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
     return best, rounds, best_key[0], (lo, hi)
 
 
+#: A lopsided candidate gets its own polish only if its window, centred, would be this
+#: many times the winner's half-width (a polish costs seconds; on fig11 a 1.44x start
+#: gained nothing, on many_vertices a 1.8x start went from 0.5 to 2.8 mm).
+WIDE_PROMISE = 1.5
+
+
+def _wide_starts(problem: Problem, designs: list[Design], hw_best: float, reach_mm: float,
+                 n: int = 2) -> list[tuple[Design, tuple[float, float]]]:
+    """Up to ``n`` certified designs (form closure holds) whose windows, centred, would be
+    at least ``WIDE_PROMISE`` times ``hw_best`` (mm), widest first, with their windows.  Each end is scanned to
+    ``max(2 hw_best, reach_mm) + 1`` mm (``reach_mm``: how far the NLP's solutions
+    promise to reach), enough to tell and to rank."""
+    if not designs:
+        return []
+    lo, hi = _engine(problem, designs, np.ones(len(designs), dtype=bool)).windows(
+        max(2.0 * hw_best, reach_mm) + 1.0)
+    half = 0.5 * (hi - lo)
+    out: list[tuple[Design, tuple[float, float]]] = []
+    for j in np.argsort(-half, kind="stable"):
+        if len(out) == n or not half[j] >= WIDE_PROMISE * hw_best + LATTICE_MM:
+            break
+        h = tuple(np.round(designs[j].arrays()[0], 6))
+        if any(tuple(np.round(d.arrays()[0], 6)) == h for d, _ in out):
+            continue    # the same heights twice (the LP left them)
+        out.append((designs[j], (float(lo[j]), float(hi[j]))))
+    return out
+
+
 def _certified(problem: Problem, start: Design, best: Design, rounds: int, hw0: float
                ) -> tuple[Design, int]:
     """``best`` certified in full if it beats the start's half-width ``hw0`` (mm), else the
@@ -675,7 +703,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             # the model without the catch rows, from the starts of the two best solutions:
             # where A stays on after the first contact the part needs no catching, and
             # those rows can cost half-width (formulations/robust_design.md, "Catching")
-            loose = [(origin[id(q)], replace(b, catch=False)) for q, b in sols[:2]]
+            # (and from every start of the best solution's branch: its basins differ most,
+            # many_vertices: 2.31 mm from the best one's start, 3.25 mm from another's)
+            picks = sols[:2] + [t for t in sols[2:] if replace(t[1], sigma=0) ==
+                                replace(sols[0][1], sigma=0)]
+            loose = [(origin[id(q)], replace(b, catch=False)) for q, b in picks]
             loose = [(run(x0, b), b) for x0, b in loose]
             loose = [(q, b) for q, b in loose if q.success]
             loose.sort(key=lambda t: -t[0].s)
@@ -715,6 +747,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                     for h, (_, c, _, _) in zip(hws, judged)]
             j = max(range(len(judged)), key=lambda i: keys[i])
             dc, _, sol, br = judged[j]
+            judged_best = dc
             if not keep_candidates:
                 dc = dc.with_certificate(certify(problem, dc))
             candidates.extend(d for d, _, _, _ in judged)
@@ -736,6 +769,34 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     if polished is not best[1]:
         candidates.append(polished)
         best = (best[0], polished, best[2], best[3])
+    if polish and not keep_candidates and polished.certificate.half_width_mm < target:
+        # Second polishes: an NLP solution that promises far more than the winner but
+        # whose certified window is lopsided (the certificate's continuation for delta > 0
+        # cut the top end the NLP's stall rule kept) can beat it once polished; its
+        # closure-LP design and its own heights both (moving B, B' can cost that end).
+        promise = WIDE_PROMISE * polished.certificate.half_width_mm
+        pool = [d for d, _, q, _ in judged if d is not judged_best and q.s >= promise]
+        for _, _, q, _ in judged:
+            if q.s < promise:
+                continue
+            try:
+                dn = Design.from_heights(problem, *q.heights, method="optimize")
+            except GripAlignError:
+                continue
+            cn = certify(problem, dn, window=False)
+            if cn.valid:
+                pool.append(dn.with_certificate(cn))
+        for d_w, w in _wide_starts(problem, pool, polished.certificate.half_width_mm,
+                                   max(q.s for _, _, q, _ in judged)) if pool else ():
+            if polished.certificate.half_width_mm >= target:
+                break
+            alt, r_alt = _polish(problem, d_w, window=w, target_mm=target)
+            ca, cp = alt.certificate, polished.certificate
+            if alt is not d_w and (ca.half_width_mm, ca.margin_mm, ca.closure_margin) > \
+                    (cp.half_width_mm, cp.margin_mm, cp.closure_margin):
+                polished, rounds = alt, r_alt
+                candidates.append(polished)
+                best = (best[0], polished, best[2], best[3])
     t_polish = time.perf_counter() - t0
     t0 = time.perf_counter()
     start = "NLP"

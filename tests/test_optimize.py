@@ -299,6 +299,24 @@ def test_embedded_parts_agree_with_the_sampler_at_k20(name):
         assert o.design.certificate.valid
 
 
+def test_many_vertices_at_least_the_sampler_at_k20():
+    """The 12-vertex part: the best NLP solutions' certified windows are lopsided (the
+    certificate's continuation cuts the top end the NLP's stall rule keeps), and only
+    their own polish (``WIDE_PROMISE``) reaches the sampler's best at k = 20, a narrow
+    island at d_A' = 3.8 mm.  The sampled windows are scanned as far as the claim can
+    fail."""
+    from gripalign_opt.offset import LATTICE_MM, half_width_batch
+
+    p = load_problem("many_vertices")
+    o = optimize_design(p)
+    assert o.success and o.design.certificate.valid
+    ds = list(sample_designs(p, 20, rank=False, progress=False).designs)
+    s_hw = float(np.max(half_width_batch(p, ds, max_mm=o.half_width_mm + 2 * LATTICE_MM,
+                                         closure_ok=np.ones(len(ds), dtype=bool))))
+    assert s_hw > 2.0   # the island is there: the claim has teeth
+    assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
+
+
 #: The race compares half-widths up to this (mm): beyond it both designs are very robust,
 #: and scanning windows of 10-20 mm (some random parts have them) would dominate the suite.
 RACE_CAP_MM = 3.0
