@@ -425,9 +425,9 @@ WIDE_PROMISE = 1.5
 def _wide_starts(problem: Problem, designs: list[Design], hw_best: float, reach_mm: float,
                  n: int = 2) -> list[tuple[Design, tuple[float, float]]]:
     """Up to ``n`` certified designs (form closure holds) whose windows, centred, would be
-    at least ``WIDE_PROMISE`` times ``hw_best`` (mm), widest first, with their windows.  Each end is scanned to
-    ``max(2 hw_best, reach_mm) + 1`` mm (``reach_mm``: how far the NLP's solutions
-    promise to reach), enough to tell and to rank."""
+    at least ``WIDE_PROMISE`` times ``hw_best`` (mm), widest first, with their windows.
+    Each end is scanned to ``max(2 hw_best, reach_mm) + 1`` mm (``reach_mm``: how far the
+    NLP's solutions promise to reach), enough to tell and to rank."""
     if not designs:
         return []
     lo, hi = _engine(problem, designs, np.ones(len(designs), dtype=bool)).windows(
