@@ -424,8 +424,9 @@ WIDE_PROMISE = 1.5
 
 def _wide_starts(problem: Problem, designs: list[Design], hw_best: float, reach_mm: float,
                  n: int = 2) -> list[tuple[Design, tuple[float, float]]]:
-    """Up to ``n`` certified designs (form closure holds) whose windows, centred, would be
-    at least ``WIDE_PROMISE`` times ``hw_best`` (mm), widest first, with their windows.
+    """Up to ``n`` certified designs (form closure holds, distinct heights) whose windows,
+    centred, would be at least ``WIDE_PROMISE`` times ``hw_best`` (mm), widest first, with
+    their windows.
     Each end is scanned to ``max(2 hw_best, reach_mm) + 1`` mm (``reach_mm``: how far the
     NLP's solutions promise to reach), enough to tell and to rank."""
     if not designs:
@@ -433,15 +434,9 @@ def _wide_starts(problem: Problem, designs: list[Design], hw_best: float, reach_
     lo, hi = _engine(problem, designs, np.ones(len(designs), dtype=bool)).windows(
         max(2.0 * hw_best, reach_mm) + 1.0)
     half = 0.5 * (hi - lo)
-    out: list[tuple[Design, tuple[float, float]]] = []
-    for j in np.argsort(-half, kind="stable"):
-        if len(out) == n or not half[j] >= WIDE_PROMISE * hw_best + LATTICE_MM:
-            break
-        h = tuple(np.round(designs[j].arrays()[0], 6))
-        if any(tuple(np.round(d.arrays()[0], 6)) == h for d, _ in out):
-            continue    # the same heights twice (the LP left them)
-        out.append((designs[j], (float(lo[j]), float(hi[j]))))
-    return out
+    keep = [int(j) for j in np.argsort(-half, kind="stable")[:n]
+            if half[j] >= WIDE_PROMISE * hw_best + LATTICE_MM]
+    return [(designs[j], (float(lo[j]), float(hi[j]))) for j in keep]
 
 
 def _certified(problem: Problem, start: Design, best: Design, rounds: int, hw0: float
@@ -775,9 +770,19 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         # cut the top end the NLP's stall rule kept) can beat it once polished; its
         # closure-LP design and its own heights both (moving B, B' can cost that end).
         promise = WIDE_PROMISE * polished.certificate.half_width_mm
-        pool = [d for d, _, q, _ in judged if d is not judged_best and q.s >= promise]
+        pool: list[Design] = []
+        seen: set[tuple] = set()    # heights already in the pool (the LP may leave them)
+
+        def fresh(x: np.ndarray) -> bool:
+            key = tuple(np.round(x, 6))
+            new = key not in seen
+            seen.add(key)
+            return new
+        for d, _, q, _ in judged:
+            if q.s >= promise and d is not judged_best and fresh(d.arrays()[0]):
+                pool.append(d)
         for _, _, q, _ in judged:
-            if q.s < promise:
+            if q.s < promise or not fresh(q.heights):
                 continue
             try:
                 dn = Design.from_heights(problem, *q.heights, method="optimize")
@@ -787,7 +792,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             if cn.valid:
                 pool.append(dn.with_certificate(cn))
         for d_w, w in _wide_starts(problem, pool, polished.certificate.half_width_mm,
-                                   max(q.s for _, _, q, _ in judged)) if pool else ():
+                                   max(q.s for _, _, q, _ in judged)):
             if polished.certificate.half_width_mm >= target:
                 break
             alt, r_alt = _polish(problem, d_w, window=w, target_mm=target)
