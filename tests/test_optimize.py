@@ -311,7 +311,8 @@ def test_many_vertices_at_least_the_sampler_at_k20():
     o = optimize_design(p)
     assert o.success and o.design.certificate.valid
     ds = list(sample_designs(p, 20, rank=False, progress=False).designs)
-    s_hw = float(np.max(half_width_batch(p, ds, max_mm=o.half_width_mm + 2 * LATTICE_MM,
+    # scanned one lattice step past where the claim fails, so a wider sampled window shows
+    s_hw = float(np.max(half_width_batch(p, ds, max_mm=o.half_width_mm + 0.02 + LATTICE_MM,
                                          closure_ok=np.ones(len(ds), dtype=bool))))
     assert s_hw > 2.0   # the island is there: the claim has teeth
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
