@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -235,6 +236,9 @@ _PATH_MAX = 16
 _JUMP = math.radians(1.0)   # a larger step of theta_F(s) between path points is a fold
 
 
+_K1_MAX = _PATH_MAX + 3     # more than the path points of any offset (ids of path 2)
+
+
 def _path_stride(delta: np.ndarray) -> np.ndarray:
     """Stride (in lattice steps) of the continuation's path points for offsets ``delta``."""
     m = np.ceil(np.log2(np.maximum(np.asarray(delta, float) / (PATH_STEP_MM * _PATH_MAX),
@@ -372,7 +376,8 @@ def _t1(problem: Problem, thF: np.ndarray, s: np.ndarray, ok: np.ndarray, delta:
 
 def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
               thB: np.ndarray, thBp: np.ndarray, who: np.ndarray, H0: np.ndarray,
-              mu_t: np.ndarray, t1: tuple[np.ndarray, np.ndarray] | None = None
+              mu_t: np.ndarray, t1: tuple[np.ndarray, np.ndarray] | None = None,
+              path2: Callable | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What happens after the first fixturing contact for ``delta > 0`` (M rows).
 
@@ -381,6 +386,9 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     d_A, d_A', d_B, d_B'); ``who``: the first tip F (0 B, 1 B').  Returns (code, final
     angle rad, alignment 1 strict / 2 settled / 0 none, P lift mm); item 5 of
     formulations/offset_response.md.  ``t1``: path 1's check (:func:`_t1`), if known.
+    ``path2(c, k1, check)``: path 2's check of rows ``c`` (path 1 ended at ``k1``), where
+    ``check(sel)`` runs it on rows ``c[sel]``; lets a caller cache it (it depends on F's
+    height, F2's combination, ``k1`` and ``delta`` only, not on F's jaw-mate).
     """
     M, K = s.shape
     rows = np.arange(M)
@@ -392,6 +400,8 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     dA, dAp, dB, dBp = H0.T
     dF, dF2 = np.where(fB, dB, dBp), np.where(fB, dBp, dB)
     k1, why1 = _t1(problem, thF, s, ok, delta, dA, dAp, dF, fB, mu_t) if t1 is None else t1
+    # "no failure" is K of the batch that computed it (a cached t1 may come from another)
+    k1 = np.where(k1 > last, K, k1)
     # F2 met before F at an intermediate shift: the part is stopped on the way
     k2 = _first(ok & (k < last[:, None]) & (thF2 < thF))
     mate = np.where(fB, 0, 1)                 # F's jaw-mate: A for B, A' for B'
@@ -431,8 +441,15 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
         # F or F2 leaving here turns the part back towards path 1, where the jaw-mate
         # leaves: the part is trapped between the two and carried up with them, so only
         # D' leaving (the part turned on by F and F2) is a failure
-        kk2, why2 = _path_check(problem, th2, s2, ok2, delta[c], np.stack([dF[c], dD[c], dF2[c]]),
-                                np.stack([fBc, ~fBc, ~fBc]), mu_t, (False, True, False))
+        def check(sel):
+            return _path_check(problem, th2[sel], s2[sel], ok2[sel], delta[c][sel],
+                               np.stack([dF[c][sel], dD[c][sel], dF2[c][sel]]),
+                               np.stack([fBc[sel], ~fBc[sel], ~fBc[sel]]), mu_t,
+                               (False, True, False))
+        if path2 is None:
+            kk2, why2 = check(np.arange(c.size))
+        else:
+            kk2, why2 = path2(c, k1[c], check)
         l2 = ok2.sum(axis=1) - 1
         r2 = np.arange(c.size)
         code[c] = np.where(why2 < 0, _CODE[ALIGNED],
@@ -473,6 +490,10 @@ class _Cache:
         return pos, (pos < self.keys.size) & (self.keys[np.minimum(pos, self.keys.size - 1)] == key)
 
     def get(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
+        return self.get_at(ids, js, lambda sel: compute(ids[sel], js[sel] * LATTICE_MM))
+
+    def get_at(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
+        """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``."""
         key = ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
         pos, hit = self._lookup(key)
         if not hit.all() and self.limit is not None and \
@@ -484,7 +505,7 @@ class _Cache:
         if not hit.all():
             new, first = np.unique(key[~hit], return_index=True)
             sel = np.flatnonzero(~hit)[first]
-            res = compute(ids[sel], js[sel] * LATTICE_MM)
+            res = compute(sel)
             vals = (res if isinstance(res, np.ndarray) else np.column_stack(res)).astype(float)
             m = vals.shape[0]
             while self.n + m > self.store.shape[0]:
@@ -528,6 +549,10 @@ class _WindowEngine:
                                   return_inverse=True)
         self.it1 = np.column_stack([t1r.reshape(-1), t1l.reshape(-1)])
         self._t1c = (_Cache(2), _Cache(2))
+        # path 2 depends on (F's side, F's height, F2's combination, where path 1 ended)
+        self._n_fh = max(self.hr.size, self.hl.size)
+        n_ids = 2 * _K1_MAX * self._n_fh * max(len(self.cb), len(self.cbp))
+        self._p2c = _Cache(2) if n_ids < (1 << 31) else None
         # chord ends are whole theta rows: bound them (a recomputed row is cheap), else
         # they hold most of a big ranking's memory
         lim = max(64, _X_CACHE_FLOATS // self.theta.size)
@@ -585,11 +610,27 @@ class _WindowEngine:
                                                 self._t1_fn(side))
             c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB[:, 1].reshape(-1, K),
                                      tBp[:, 1].reshape(-1, K), w, self.H0[r], self.mu_t,
-                                     (t1[:, 0].astype(int), t1[:, 1].astype(int)))
+                                     (t1[:, 0].astype(int), t1[:, 1].astype(int)),
+                                     self._path2_fn(r, js[go], w))
             keep = self.closure_ok[r] | (c2 != _CODE[ALIGNED])
             code[go] = np.where(keep, c2, code[go])
             final[go] = np.where(keep, f2, final[go])
         return code, final, who
+
+    def _path2_fn(self, r: np.ndarray, js: np.ndarray, who: np.ndarray):
+        """Path 2 of designs ``r`` at lattice offsets ``js`` (F: B where ``who`` is 0), cached
+        by what it depends on; None when the ids would not fit the cache's keys."""
+        if self._p2c is None:
+            return None
+
+        def path2(c, k1, check):
+            fB = who[c] == 0
+            fh = np.where(fB, self.ir[r[c], 1], self.il[r[c], 1])
+            f2 = np.where(fB, self.bpid[r[c]], self.bid[r[c]])
+            ids = ((f2 * self._n_fh + fh) * _K1_MAX + k1) * 2 + fB
+            out = self._p2c.get_at(ids, js[c], lambda sel: np.column_stack(check(sel)))
+            return out[:, 0].astype(int), out[:, 1].astype(int)
+        return path2
 
     def _t1_fn(self, side: int):
         def compute(i: np.ndarray, d: np.ndarray):
