@@ -442,7 +442,10 @@ class HeightsNLP:
                 # heights to 1e-6 mm are far below what certify resolves; a looser
                 # tolerance cut the iterations 10-35 % on fig11 and random parts
                 "ipopt.max_iter": 100, "ipopt.tol": 1e-6, "ipopt.acceptable_tol": 1e-4,
-                "ipopt.acceptable_iter": 5}
+                "ipopt.acceptable_iter": 5,
+                # MUMPS's automatic ordering (7) made each solve of this small, dense
+                # KKT system about 1.6x slower than AMD (0) on fig11, same iterates
+                "ipopt.mumps_pivot_order": 0}
         opts.update(self.ipopt_options)
         opti.solver("ipopt", opts)
         self._opti = opti

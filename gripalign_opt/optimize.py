@@ -699,9 +699,12 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             # where A stays on after the first contact the part needs no catching, and
             # those rows can cost half-width (formulations/robust_design.md, "Catching")
             # (and from every start of the best solution's branch: its basins differ most,
-            # many_vertices: 2.31 mm from the best one's start, 3.25 mm from another's)
-            picks = sols[:2] + [t for t in sols[2:] if replace(t[1], sigma=0) ==
-                                replace(sols[0][1], sigma=0)]
+            # many_vertices: 2.31 mm from the best one's start, 3.25 mm from another's).
+            # Branches whose best s ties the best to the lattice step count as best: which
+            # of them sorts first is round-off (many_vertices has two at 0.903 mm, and the
+            # wide basins are in the one a change of MUMPS ordering sorted second)
+            lead = {replace(b, sigma=0) for q, b in sols if q.s >= sols[0][0].s - LATTICE_MM}
+            picks = sols[:2] + [t for t in sols[2:] if replace(t[1], sigma=0) in lead]
             loose = [(origin[id(q)], replace(b, catch=False)) for q, b in picks]
             loose = [(run(x0, b), b) for x0, b in loose]
             loose = [(q, b) for q, b in loose if q.success]
