@@ -303,17 +303,13 @@ def test_many_vertices_at_least_the_sampler_at_k20():
     """The 12-vertex part: the best NLP solutions' certified windows are lopsided (the
     certificate's continuation cuts the top end the NLP's stall rule keeps), and only
     their own polish (``WIDE_PROMISE``) reaches the sampler's best at k = 20, a narrow
-    island at d_A' = 3.8 mm.  The sampled windows are scanned as far as the claim can
-    fail."""
-    from gripalign_opt.offset import LATTICE_MM, half_width_batch
-
+    island at d_A' = 3.8 mm.  The ranked sampler scans every sampled window in full."""
     p = load_problem("many_vertices")
     o = optimize_design(p)
     assert o.success and o.design.certificate.valid
-    ds = list(sample_designs(p, 20, rank=False, progress=False).designs)
-    # scanned one lattice step past where the claim fails, so a wider sampled window shows
-    s_hw = float(np.max(half_width_batch(p, ds, max_mm=o.half_width_mm + 0.02 + LATTICE_MM,
-                                         closure_ok=np.ones(len(ds), dtype=bool))))
+    s = sample_designs(p, 20, progress=False)
+    s_hw = float(s.designs.half_width_mm[0])
+    assert s.best.certificate.half_width_mm == s_hw
     assert s_hw > 2.0   # the island is there: the claim has teeth
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
 
