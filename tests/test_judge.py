@@ -259,3 +259,29 @@ def test_engine_rows_and_both_ways_match_the_full_scans():
     expect = [offset_response(p, d, 0.3).aligned and offset_response(p, d, -0.3).aligned
               for d in ds]
     assert list(both) == expect and 0 < sum(expect) < len(ds)
+
+
+def test_cached_path_two_gives_the_uncached_windows():
+    """Path 2 of the continuation is cached by what it depends on (not per design): the
+    windows equal those of an engine that computes it for every design, and
+    offset_response (one design, nothing cached) agrees at each window's top end.  Part 10
+    of the random race at k = 6: there, leaving F's height or F2's combination out of the
+    cache's key changes 66 or 44 window ends."""
+    from gripalign_opt._random import random_problem
+    from gripalign_opt.offset import LATTICE_MM, _engine, offset_response
+
+    rng = np.random.default_rng(20261213)
+    for _ in range(11):
+        p = random_problem(rng)
+    ds = list(S.sample_designs(p, 6, rank=False, progress=False).designs)
+    cached = _engine(p, ds)
+    lo, hi = cached.windows(3.0)
+    assert cached._p2c is not None and cached._p2c.n > 0   # path 2 was asked for
+    plain = _engine(p, ds)
+    plain._p2c = None
+    assert all(np.array_equal(a, b) for a, b in zip((lo, hi), plain.windows(3.0)))
+    ends = [(d, h) for d, h in zip(ds, hi) if 0 < h < 3.0][::30]
+    assert len(ends) >= 5
+    for d, h in ends:
+        assert offset_response(p, d, h).aligned
+        assert not offset_response(p, d, h + LATTICE_MM).aligned
