@@ -16,9 +16,9 @@
    margin) from them and solve again; a design that fails is never returned.
 5. **Polish** (:func:`_polish`).  A pattern search on the four heights judged by the
    certificate alone, whose offset rule for delta > 0 the NLP does not model.
-6. **Second start** (:func:`_sampler_seed`, ``seed_k``).  The sampler's best design at a
-   small k, polished the same way; the better certified design of the two is returned
-   (``stats.start``).
+6. **Second start** (:func:`_sampler_seed`, ``seed_k``).  The sampler's best design at the
+   finest k of ``seed_k``, 6, 3 whose ranking fits a work budget, polished the same way; the
+   better certified design of the two is returned (``stats.start``).
 """
 
 from __future__ import annotations
@@ -452,26 +452,43 @@ def _certified(problem: Problem, start: Design, best: Design, rounds: int, hw0: 
 
 
 #: The sampler at this k gives the polish its second start (:func:`_sampler_seed`).
-SEED_K = 3
+SEED_K = 10
+#: The second start uses the finest k of (seed_k, 6, 3) whose sampled solutions times the
+#: coarse steps to the scan's cap stay within this many (the ranking's cost; fig11 at
+#: k = 10 needs about 64 000; the smallest k is used whatever its count).
+SEED_BUDGET = 150_000
 #: The second start gets the polish's last step only if its coarse steps reach this
 #: fraction of the NLP design's half-width.
 SEED_PROMISE = 0.75
 
 
-def _sampler_seed(problem: Problem, k: int, cap_mm: float
-                  ) -> tuple[Design, tuple[float, float]] | None:
+def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
+                  ) -> tuple[Design, tuple[float, float], int] | None:
     """The best design of the sampler at a small k, as a start for the polish.
 
     The NLP models the stall rule, so its optimum can sit in another basin of the
     certificate's window than the best sampled designs (formulations/robust_design.md,
-    "Second start").  Sampled solutions are ranked by windows scanned to ``cap_mm`` (mm);
-    returns the best with its capped window, or None when the sampler finds none.
+    "Second start").  The finest k of (``k_max``, 6, 3) (those <= ``k_max``) whose
+    solutions times the coarse steps to ``cap_mm`` fit ``SEED_BUDGET`` is used (else the
+    smallest with solutions); its solutions are ranked by windows scanned to
+    ``cap_mm`` (mm).  Returns the best with its capped window and the k, or None when
+    the sampler finds none.
     """
+    from .offset import _COARSE
     from .sampler import sample_designs
 
-    res = sample_designs(problem, k, rank=False, progress=False)
-    if not res.success:
+    ks = sorted({k_max, *(k for k in (6, 3) if k < k_max)}, reverse=True)
+    steps = max(1.0, cap_mm / (_COARSE * LATTICE_MM))
+    chosen = None
+    for k in ks:
+        res = sample_designs(problem, k, rank=False, progress=False)
+        if res.success:
+            chosen = (k, res)
+            if len(res.designs) * steps <= SEED_BUDGET:
+                break
+    if chosen is None:
         return None
+    k, res = chosen
     ds = list(res.designs)
     eng = _engine(problem, ds, np.ones(len(ds), dtype=bool))
     hws = eng.half_widths(cap_mm)
@@ -481,7 +498,7 @@ def _sampler_seed(problem: Problem, k: int, cap_mm: float
     if key[j][0] <= 0:
         return None
     wl, wh = eng.windows(cap_mm, np.array([j]))
-    return ds[j], (float(wl[j]), float(wh[j]))
+    return ds[j], (float(wl[j]), float(wh[j])), k
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
@@ -516,9 +533,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         (:func:`_polish`; steps ``POLISH_STEPS_MM``): the NLP models the stall rule, the
         certificate the continuation past the first contact for delta > 0.
     seed_k : int or None
-        With ``polish``, also polish the best design of the sampler at this k (a second
-        start, :func:`_sampler_seed`) and return the better of the two; None: the NLP's
-        start only.  ``stats.start`` says which start the returned design came from.
+        With ``polish``, also polish the best design of the sampler at this k, or at 6 or
+        3 when ranking its solutions would cost too much (a second start,
+        :func:`_sampler_seed`, ``SEED_BUDGET``), and return the better of the two; None:
+        the NLP's start only.  ``stats.start`` says which start the returned design came
+        from.
     target_mm : float or None
         Half-width (mm) that is enough: the polish and the second start stop once a design
         reaches it, and windows are scanned no further while ranking candidates (the
@@ -827,7 +846,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                     sp = sp.with_certificate(cs)
                     candidates.append(sp)
                     hw0 = min(-seed[1][0], seed[1][1])
-                    polished, rounds, start = sp, r2, f"sampler k={seed_k}"
+                    polished, rounds, start = sp, r2, f"sampler k={seed[2]}"
                     best = (best[0], sp, best[2], best[3])
     t_seed = time.perf_counter() - t0
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],

@@ -314,6 +314,27 @@ def test_many_vertices_at_least_the_sampler_at_k20():
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
 
 
+def test_second_start_reaches_a_basin_the_nlp_misses():
+    """Part 16 of seed 7: the NLP's polished design has 1.2 mm and the sampler at k = 3 no
+    better start, while the sampler at k = 20 (not a start of the optimiser) has >= 3 mm;
+    the second start at k = 10 (``SEED_K``) must bring the optimiser to it."""
+    from gripalign_opt._random import random_problem
+    from gripalign_opt.offset import LATTICE_MM, half_width_batch
+
+    rng = np.random.default_rng(7)
+    for _ in range(17):
+        p = random_problem(rng)
+    ds = list(sample_designs(p, 20, rank=False, progress=False).designs)
+    cap = RACE_CAP_MM
+    s_hw = float(np.max(half_width_batch(p, ds, max_mm=cap + LATTICE_MM,
+                                         closure_ok=np.ones(len(ds), dtype=bool))))
+    assert s_hw >= cap   # the claim has teeth: the NLP's own start gives 1.2 mm here
+    o = optimize_design(p, target_mm=cap)
+    assert o.success and o.design.certificate.valid
+    assert o.stats.start == "sampler k=10", o.stats.start
+    assert o.half_width_mm >= cap - 0.02, o.half_width_mm
+
+
 #: The race compares half-widths up to this (mm): beyond it both designs are very robust,
 #: and scanning windows of 10-20 mm (some random parts have them) would dominate the suite.
 RACE_CAP_MM = 3.0
