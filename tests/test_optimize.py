@@ -319,15 +319,17 @@ def test_second_start_reaches_a_basin_the_nlp_misses():
     better start, while the sampler at k = 20 (not a start of the optimiser) has >= 3 mm;
     the second start at k = 10 (``SEED_K``) must bring the optimiser to it."""
     from gripalign_opt._random import random_problem
-    from gripalign_opt.offset import LATTICE_MM, half_width_batch
+    from gripalign_opt.offset import LATTICE_MM, _engine
 
     rng = np.random.default_rng(7)
     for _ in range(17):
         p = random_problem(rng)
     ds = list(sample_designs(p, 20, rank=False, progress=False).designs)
     cap = RACE_CAP_MM
-    s_hw = float(np.max(half_width_batch(p, ds, max_mm=cap + LATTICE_MM,
-                                         closure_ok=np.ones(len(ds), dtype=bool))))
+    # a window that holds [-cap, cap] is aligned at both ends: scan only those designs
+    eng = _engine(p, ds, np.ones(len(ds), dtype=bool))
+    rows = np.flatnonzero(eng.aligned_both_ways(int(round(cap / LATTICE_MM))))
+    s_hw = float(np.max(eng.half_widths(cap + LATTICE_MM, rows), initial=0.0))
     assert s_hw >= cap   # the claim has teeth: the NLP's own start gives 1.2 mm here
     o = optimize_design(p, target_mm=cap)
     assert o.success and o.design.certificate.valid
