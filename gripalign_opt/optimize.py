@@ -455,7 +455,7 @@ def _certified(problem: Problem, start: Design, best: Design, rounds: int, hw0: 
 SEED_K = 10
 #: The second start uses the finest k of (seed_k, 6, 3) whose sampled solutions times the
 #: coarse steps to the scan's cap stay within this many (the ranking's cost; fig11 at
-#: k = 10 needs about 64 000; the smallest k is used whatever its count).
+#: k = 10 needs about 64 000; if none fits, the smallest k with solutions).
 SEED_BUDGET = 150_000
 #: The second start gets the polish's last step only if its coarse steps reach this
 #: fraction of the NLP design's half-width.
