@@ -364,6 +364,13 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     return _certified(problem, design, best, rounds, max(0.0, min(-w[0], w[1])))
 
 
+def _rank(cert: Certificate, half_width_mm: float | None = None) -> tuple[float, float, float]:
+    """The ranking key of DESIGN.md: (half-width, ``margin_mm``, ``closure_margin``), the
+    half-width the certificate's unless given (a window scanned only so far)."""
+    hw = cert.half_width_mm if half_width_mm is None else half_width_mm
+    return (hw, cert.margin_mm, cert.closure_margin)
+
+
 def _search(problem: Problem, design: Design, window: tuple[float, float],
             steps: tuple[float, ...], max_rounds: int, target_mm: float = math.inf
             ) -> tuple[Design, int, float, tuple[float, float]]:
@@ -374,7 +381,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
     half-width and window as scanned (mm)."""
     best, c0 = design, design.certificate
     lo, hi = window
-    best_key = (max(0.0, min(-lo, hi)), c0.margin_mm, c0.closure_margin)
+    best_key = _rank(c0, max(0.0, min(-lo, hi)))
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
     for h in steps:
@@ -403,8 +410,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
                 break
             cap = min(best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5, target_mm)
             hws = eng.half_widths(cap, rows)
-            keys = {int(i): (float(hws[i]), ok[i][1].margin_mm, ok[i][1].closure_margin)
-                    for i in rows}
+            keys = {int(i): _rank(ok[i][1], float(hws[i])) for i in rows}
             j = max(keys, key=lambda i: keys[i])
             if not keys[j][0] > best_key[0] + 1e-9:
                 break
@@ -492,8 +498,7 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
     ds = list(res.designs)
     eng = _engine(problem, ds, np.ones(len(ds), dtype=bool))
     hws = eng.half_widths(cap_mm)
-    key = [(float(h), d.certificate.margin_mm, d.certificate.closure_margin)
-           for h, d in zip(hws, ds)]
+    key = [_rank(d.certificate, float(h)) for h, d in zip(hws, ds)]
     j = max(range(len(ds)), key=lambda i: key[i])
     if key[j][0] <= 0:
         return None
@@ -760,8 +765,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                 hws = [c.half_width_mm for _, c, _, _ in judged]
             else:  # rank by half-widths (no far ends scanned); certify the best in full
                 hws = _half_widths(problem, [d for d, _, _, _ in judged], cap_rank)
-            keys = [(float(h), c.margin_mm, c.closure_margin)
-                    for h, (_, c, _, _) in zip(hws, judged)]
+            keys = [_rank(c, float(h)) for h, (_, c, _, _) in zip(hws, judged)]
             j = max(range(len(judged)), key=lambda i: keys[i])
             dc, _, sol, br = judged[j]
             judged_best = dc
@@ -818,9 +822,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             if polished.certificate.half_width_mm >= target:
                 break
             alt, r_alt = _polish(problem, d_w, window=w, target_mm=target)
-            ca, cp = alt.certificate, polished.certificate
-            if alt is not d_w and (ca.half_width_mm, ca.margin_mm, ca.closure_margin) > \
-                    (cp.half_width_mm, cp.margin_mm, cp.closure_margin):
+            if alt is not d_w and _rank(alt.certificate) > _rank(polished.certificate):
                 polished, rounds = alt, r_alt
                 candidates.append(polished)
                 best = (best[0], polished, best[2], best[3])
@@ -841,8 +843,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                 r2 += r3
             if hw2 > c.half_width_mm:
                 cs = certify(problem, sp)
-                if cs.valid and (cs.half_width_mm, cs.margin_mm, cs.closure_margin) > \
-                        (c.half_width_mm, c.margin_mm, c.closure_margin):
+                if cs.valid and _rank(cs) > _rank(c):
                     sp = sp.with_certificate(cs)
                     candidates.append(sp)
                     hw0 = min(-seed[1][0], seed[1][1])
