@@ -38,7 +38,7 @@ from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import LATTICE_MM, _engine, half_width_batch, theta_grid
+from .offset import _COARSE, LATTICE_MM, _engine, half_width_batch, theta_grid
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -480,7 +480,6 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
     ``cap_mm`` (mm).  Returns the best with its capped window and the k, or None when
     the sampler finds none.
     """
-    from .offset import _COARSE
     from .sampler import sample_designs
 
     ks = sorted({k_max, *(k for k in (6, 3) if k < k_max)}, reverse=True)
