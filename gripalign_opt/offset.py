@@ -718,11 +718,15 @@ class _WindowEngine:
         al = self.aligned(np.repeat(np.arange(N), 2), np.tile(np.array([-j, j]), N))
         return al.reshape(N, 2).all(axis=1)
 
-    def half_widths(self, max_mm: float, rows: np.ndarray | None = None) -> np.ndarray:
+    def half_widths(self, max_mm: float, rows: np.ndarray | None = None, *,
+                    top: bool = False) -> np.ndarray:
         """``max(0, min(-lo, hi))`` of :meth:`windows` (mm), the same numbers for less
         work: both sides are scanned together, and only the side(s) that fail first are
         bisected (the other end lies beyond that coarse step, so it cannot be nearer).
-        ``rows``: only these designs (default all; the others get 0)."""
+        ``rows``: only these designs (default all; the others get 0).  ``top``: only the
+        largest half-width and its ties are wanted (an argmax); a design whose coarse scan
+        fails at or before the coarse step that another design passes keeps that lower
+        bound unbisected, which is strictly below the largest."""
         N = self.H0.shape[0]
         jmax = int(max_mm / LATTICE_MM)
         ok0 = self._aligned_at_0(rows)
@@ -748,12 +752,21 @@ class _WindowEngine:
             m = int(ms[-1]) + 1
         hw = last * _COARSE                        # lattice steps; capped rows keep this
         failed = np.flatnonzero(fail_m > 0)
+        if top and failed.size:
+            # hw < fail_m * _COARSE <= max(last) * _COARSE <= the largest half-width
+            failed = failed[fail_m[failed] > last[ok0].max(initial=0)]
         hw[failed] = np.iinfo(np.int64).max
         for side, sign in ((0, -1), (1, 1)):
             rows = failed[fail_side[failed, side]]
             a = self._bisect(rows, sign, (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE)
             hw[rows] = np.minimum(hw[rows], a)
         return np.where(ok0, np.round(hw * LATTICE_MM, 9), 0.0)
+
+
+def _default_reach_mm(problem: Problem) -> float:
+    """How far (mm) a window is scanned by default: the part's height plus its width,
+    past which no gripper offset leaves a tip on the part."""
+    return float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
 
 
 def _closure_ok(design: Design) -> bool:
@@ -789,7 +802,14 @@ def _engine(problem: Problem, designs: list[Design], closure_ok: np.ndarray | No
     """A window engine for many designs of one problem (default grid and friction), for a
     caller that asks it several questions (verdicts at offsets, half-widths, windows)
     sharing its caches."""
-    H0, O, ok = _design_arrays(designs, closure_ok)
+    return _engine_arrays(problem, *_design_arrays(designs, closure_ok))
+
+
+def _engine_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
+                   closure_ok: np.ndarray | None = None) -> _WindowEngine:
+    """:func:`_engine` for designs given as heights (N, 4) and jaw offsets (N, 2) (mm),
+    e.g. :meth:`RankedDesigns.arrays`; ``closure_ok`` default: form closure holds for all."""
+    ok = np.ones(H0.shape[0], dtype=bool) if closure_ok is None else closure_ok
     return _WindowEngine(problem, H0, O, ok, DEFAULT_RESOLUTION_DEG, problem.friction.grid())
 
 
@@ -809,7 +829,7 @@ def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: 
     """:func:`window_batch` for designs given as heights ``H0`` (N, 4) and offsets ``O`` (N, 2)."""
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
-        max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
+        max_mm = _default_reach_mm(problem)
     if H0.shape[0] == 0:
         return np.zeros(0), np.zeros(0)
     return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr,
@@ -824,7 +844,7 @@ def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
     :func:`_window_arrays`, computed without scanning the farther end."""
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
-        max_mm = float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
+        max_mm = _default_reach_mm(problem)
     if H0.shape[0] == 0:
         return np.zeros(0)
     return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(max_mm)

@@ -38,7 +38,8 @@ from .geometry import chord, rotated_vertices
 from .closure import signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import _COARSE, LATTICE_MM, _engine, half_width_batch, theta_grid
+from .offset import (_COARSE, LATTICE_MM, _engine, _engine_arrays, _default_reach_mm,
+                     theta_grid)
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -409,7 +410,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             if not rows.size:
                 break
             cap = min(best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5, target_mm)
-            hws = eng.half_widths(cap, rows)
+            hws = eng.half_widths(cap, rows, top=True)
             keys = {int(i): _rank(ok[i][1], float(hws[i])) for i in rows}
             j = max(keys, key=lambda i: keys[i])
             if not keys[j][0] > best_key[0] + 1e-9:
@@ -480,7 +481,7 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
     ``cap_mm`` (mm).  Returns the best with its capped window and the k, or None when
     the sampler finds none.
     """
-    from .sampler import sample_designs
+    from .sampler import _rank_order, sample_designs
 
     ks = sorted({k_max, *(k for k in (6, 3) if k < k_max)}, reverse=True)
     steps = max(1.0, cap_mm / (_COARSE * LATTICE_MM))
@@ -494,22 +495,23 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
     if chosen is None:
         return None
     k, res = chosen
-    ds = list(res.designs)
-    eng = _engine(problem, ds, np.ones(len(ds), dtype=bool))
-    hws = eng.half_widths(cap_mm)
-    key = [_rank(d.certificate, float(h)) for h, d in zip(hws, ds)]
-    j = max(range(len(ds)), key=lambda i: key[i])
-    if key[j][0] <= 0:
+    sd = res.designs
+    eng = _engine_arrays(problem, *sd.arrays())
+    hws = eng.half_widths(cap_mm, top=True)   # only the best is used
+    j = int(_rank_order(hws, sd.margin_mm, sd.closure_margin)[0])  # no designs built
+    if hws[j] <= 0:
         return None
     wl, wh = eng.windows(cap_mm, np.array([j]))
-    return ds[j], (float(wl[j]), float(wh[j])), k
+    return sd[j], (float(wl[j]), float(wh[j])), k
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
     """Window half-widths (mm) of certified designs (form closure holds), scanned to
-    ``cap_mm`` (None: the default scan), in one batch."""
-    return half_width_batch(problem, designs, max_mm=cap_mm,
-                            closure_ok=np.ones(len(designs), dtype=bool))
+    ``cap_mm`` (None: the default scan), in one batch, for an argmax: exact for the
+    largest and its ties, lower bounds below them (``top`` of the engine)."""
+    cap = _default_reach_mm(problem) if cap_mm is None else cap_mm
+    eng = _engine(problem, designs, np.ones(len(designs), dtype=bool))
+    return eng.half_widths(cap, top=True)
 
 
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,

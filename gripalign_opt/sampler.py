@@ -460,8 +460,22 @@ class RankedDesigns(Sequence):
         """(S, 4) sample-point indices of the solutions in rank order (roles A, A', B, B')."""
         return self._sols[self._order]
 
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Heights ``(d_A, d_A', d_B, d_B')`` (S, 4) and jaw offsets ``(x_AB, x_A'B')``
+        (S, 2) of the solutions in rank order (mm), as :meth:`Design.arrays` gives them,
+        without building the designs."""
+        P = _solution_arrays(self._pts, self.tip_indices())[0]
+        return P[..., 1], np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+
 
 _EMPTY = np.zeros((0, 4), dtype=np.int32)
+
+
+def _rank_order(half_width_mm: np.ndarray, margin_mm: np.ndarray, closure_margin: np.ndarray
+                ) -> np.ndarray:
+    """Indices best first by DESIGN.md's ranking (half-width, then ``margin_mm``, then
+    ``closure_margin``, all descending; ties keep their order)."""
+    return np.lexsort((-closure_margin, -margin_mm, -half_width_mm))
 
 
 def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast",
@@ -545,7 +559,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     def cat(f):
         return np.concatenate([f(v) for v in verdicts]) if verdicts else np.zeros(0)
     half = cat(lambda v: v.half_width() if v.half is not None else np.zeros(len(v)))
-    order = np.lexsort((-cat(lambda v: v.closure_margin), -cat(lambda v: v.margin_mm), -half))
+    order = _rank_order(half, cat(lambda v: v.margin_mm), cat(lambda v: v.closure_margin))
     designs = RankedDesigns(problem, pts, sols, verdicts, order, method)
     n_sol = len(designs)
     counts = [("toppling pairs", feas), ("accessible B", nB), ("accessible B'", nBp),

@@ -131,7 +131,8 @@ def test_lazy_certificates_equal_certify():
 def test_half_widths_equal_the_windows_ends(cap):
     """The ranking's half-widths (both ends scanned together, the nearer one bisected)
     against min(-lo, hi) of the full window scan, on every sampled solution."""
-    from gripalign_opt.offset import _half_width_arrays, _window_arrays
+    from gripalign_opt.offset import (DEFAULT_RESOLUTION_DEG, _half_width_arrays,
+                                      _WindowEngine, _default_reach_mm)
 
     rng = np.random.default_rng(21)
     problems = [load_problem(n) for n in ("fig11", "lever")]
@@ -145,9 +146,17 @@ def test_half_widths_equal_the_windows_ends(cap):
         H = P[..., 1]
         O = np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
         ok = np.ones(len(H), dtype=bool)
-        lo, hi = _window_arrays(p, H, O, ok, max_mm=cap)
+        eng = _WindowEngine(p, H, O, ok, DEFAULT_RESOLUTION_DEG, p.friction.grid())
+        reach = _default_reach_mm(p) if cap is None else cap
+        lo, hi = eng.windows(reach)        # what _window_arrays(p, H, O, ok, max_mm=cap) runs
         hw = _half_width_arrays(p, H, O, ok, max_mm=cap)
         assert np.array_equal(hw, np.maximum(0.0, np.minimum(-lo, hi)))
+        # top=True (an argmax): the same largest half-width on the same designs, and the
+        # others at most their exact half-width (this engine's caches make it cheap)
+        top = eng.half_widths(reach, top=True)
+        assert top.max() == hw.max()
+        assert np.array_equal(np.flatnonzero(top == top.max()), np.flatnonzero(hw == hw.max()))
+        assert np.all(top <= hw)
         n += len(H)
         asym = np.abs(lo + hi) > 0.1   # designs whose far end the fast scan skips
         assert asym.sum() > 0.1 * len(H) or cap is not None

@@ -304,12 +304,16 @@ def test_many_vertices_at_least_the_sampler_at_k20():
     certificate's continuation cuts the top end the NLP's stall rule keeps), and only
     their own polish (``WIDE_PROMISE``) reaches the sampler's best at k = 20, a narrow
     island at d_A' = 3.8 mm.  The ranked sampler scans every sampled window in full."""
+    from gripalign_opt.offset import LATTICE_MM, _engine_arrays
+
     p = load_problem("many_vertices")
     o = optimize_design(p)
     assert o.success and o.design.certificate.valid
-    s = sample_designs(p, 20, progress=False)
-    s_hw = float(s.designs.half_width_mm[0])
-    assert s.best.certificate.half_width_mm == s_hw
+    # a design wider than 2 mm is aligned at +-2 mm: only those are scanned, and only to
+    # just past the optimiser's half-width (a wider one would fail the claim either way)
+    eng = _engine_arrays(p, *sample_designs(p, 20, rank=False, progress=False).designs.arrays())
+    rows = np.flatnonzero(eng.aligned_both_ways(int(round(2.0 / LATTICE_MM))))
+    s_hw = float(np.max(eng.half_widths(o.half_width_mm + 0.05, rows), initial=0.0))
     assert s_hw > 2.0   # the island is there: the claim has teeth
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
 
@@ -319,15 +323,14 @@ def test_second_start_reaches_a_basin_the_nlp_misses():
     better start, while the sampler at k = 20 (not a start of the optimiser) has >= 3 mm;
     the second start at k = 10 (``SEED_K``) must bring the optimiser to it."""
     from gripalign_opt._random import random_problem
-    from gripalign_opt.offset import LATTICE_MM, _engine
+    from gripalign_opt.offset import LATTICE_MM, _engine_arrays
 
     rng = np.random.default_rng(7)
     for _ in range(17):
         p = random_problem(rng)
-    ds = list(sample_designs(p, 20, rank=False, progress=False).designs)
     cap = RACE_CAP_MM
     # a window that holds [-cap, cap] is aligned at both ends: scan only those designs
-    eng = _engine(p, ds, np.ones(len(ds), dtype=bool))
+    eng = _engine_arrays(p, *sample_designs(p, 20, rank=False, progress=False).designs.arrays())
     rows = np.flatnonzero(eng.aligned_both_ways(int(round(cap / LATTICE_MM))))
     s_hw = float(np.max(eng.half_widths(cap + LATTICE_MM, rows), initial=0.0))
     assert s_hw >= cap   # the claim has teeth: the NLP's own start gives 1.2 mm here

@@ -95,6 +95,10 @@ def test_every_solution_is_certified_and_ranked():
     assert hw == sorted(hw, reverse=True)
     assert res.best.certificate.half_width_mm > 0
     assert res.to_dict()["stats"]["solutions"] == len(res.designs)
+    # the arrays without designs: those of the designs, in rank order
+    H, O = res.designs.arrays()
+    assert np.array_equal(H, [d.arrays()[0] for d in res.designs])
+    assert np.array_equal(O, [d.arrays()[1] for d in res.designs])
 
 
 def test_no_solution_names_the_stage():
