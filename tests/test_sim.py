@@ -379,3 +379,18 @@ def test_wedge_jam_in_simulation():
     f = p11.friction
     assert not any(wedge_equilibrium(p11, d12, t, f.mu_s_max, f.mu_t_max)
                    for t in np.arange(0.5, 25.0, 0.5))
+
+
+def test_optimised_fig11_window_ends_agree_with_the_simulation(fig11_optimum):
+    """The model's window of the optimised Fig. 11 design against pymunk, at its ends and
+    just beyond (0.05 mm below, 0.1 mm above): every friction draw ends in theta_d (the
+    part settles into it when lifted, for delta < 0) at both ends and none beyond.
+    (20 draws per offset in both engines: formulations/simulation.md.)"""
+    from gripalign_opt.sim.sweep import sweep
+
+    d = fig11_optimum.design
+    lo, hi = d.certificate.offset_window_mm
+    assert lo <= -1.3 and hi >= 2.5   # the wide window: the claim has teeth
+    r = sweep(d.problem, d, offsets=[lo - 0.05, lo, hi, hi + 0.1], trials=4, processes=1,
+              progress=False, seed=0)
+    assert r.settled_rate.tolist() == [0.0, 1.0, 1.0, 0.0], r.to_dict()["counts"]
