@@ -36,6 +36,9 @@ DEFAULT_RESOLUTION_DEG = 0.05
 #: Offsets are evaluated on this lattice (mm): windows are exact to it.
 LATTICE_MM = 0.005
 _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on the lattice
+#: A bisection of at most this many (design, lattice point) verdicts asks for all of them in
+#: one call (:meth:`_WindowEngine._bisect`): on a few designs a call's fixed cost dominates.
+_SPECULATE_KEYS = 72
 _X_CACHE_FLOATS = 8_000_000   # per side: 64 MB of cached chord ends
 _CONTACT_BLOCK = 2_000_000     # floats per block of first-contact evaluations
 
@@ -693,6 +696,24 @@ class _WindowEngine:
         an aligned ``a`` and a non-aligned ``b`` (arrays like ``rows``)."""
         a, b = a.copy(), b.copy()
         todo = np.arange(rows.size)
+        gap = int(np.max(b - a, initial=0))
+        if 2 < gap and rows.size * (gap - 1) <= _SPECULATE_KEYS:
+            # few designs: one call for every lattice point inside (a, b) costs less than
+            # the bisection's calls (each pays a fixed cost); the bisection is then replayed
+            # on those verdicts, so the answer is the bisection's
+            t = np.arange(1, gap)
+            inside = t[None, :] < (b - a)[:, None]                      # (R, gap - 1)
+            r_i, t_i = np.nonzero(inside)
+            al = np.zeros(inside.shape, dtype=bool)
+            al[r_i, t_i] = self.aligned(rows[r_i], sign * (a[r_i] + t[t_i]))
+            a0 = a.copy()
+            while todo.size:
+                todo = todo[b[todo] - a[todo] > 1]
+                mid = (a[todo] + b[todo]) // 2
+                ok = al[todo, mid - a0[todo] - 1]
+                a[todo] = np.where(ok, mid, a[todo])
+                b[todo] = np.where(ok, b[todo], mid)
+            return a
         while todo.size:
             todo = todo[b[todo] - a[todo] > 1]
             if not todo.size:

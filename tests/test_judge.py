@@ -294,3 +294,31 @@ def test_cached_path_two_gives_the_uncached_windows():
     for d, h in ends:
         assert offset_response(p, d, h).aligned
         assert not offset_response(p, d, h + LATTICE_MM).aligned
+
+
+def test_speculative_bisection_is_the_bisection(monkeypatch):
+    """On a few designs the engine asks for every lattice point inside a bisection's
+    interval at once and replays the bisection on those verdicts: the same answers as
+    bisecting call by call, for intervals of 2 to 10 lattice steps around window ends."""
+    from gripalign_opt import offset as OF
+
+    p = load_problem("fig11")
+    ds = list(S.sample_designs(p, 4, rank=False, progress=False).designs)
+    lo, hi = OF._engine(p, ds).windows(3.0)
+    keep = np.flatnonzero((lo < 0) & (-lo < 3.0) & (0 < hi) & (hi < 3.0))[:24]
+    ds, lo, hi = [ds[i] for i in keep], lo[keep], hi[keep]
+    rows = np.arange(len(ds))
+    rng = np.random.default_rng(5)
+    moved = 0
+    for sign, end in ((-1, -lo), (1, hi)):
+        e = np.round(end / OF.LATTICE_MM).astype(int)   # the last aligned lattice index
+        gap = rng.integers(2, 11, rows.size)
+        a = np.maximum(e - rng.integers(0, gap), 0)
+        b = a + gap
+        monkeypatch.setattr(OF, "_SPECULATE_KEYS", 0)
+        plain = OF._engine(p, ds)._bisect(rows, sign, a, b)
+        monkeypatch.setattr(OF, "_SPECULATE_KEYS", 10**6)
+        spec = OF._engine(p, ds)._bisect(rows, sign, a, b)
+        assert np.array_equal(plain, spec)
+        moved += int(np.sum((plain > a) & (plain < b - 1)))
+    assert moved >= 10   # answers strictly inside the intervals: the replay has teeth
