@@ -287,6 +287,9 @@ def _fixture_start(nlp: HeightsNLP, x: np.ndarray, br: Branch, n: int = 15
     return np.array([x[0], x[1], HB[k], HBp[k]]), float(score[k]), bool(ok[k])
 
 
+_RANGE_BAND = 24   # grid heights each side of the NLP's own that _fixture_ranges asks first
+
+
 def _fixture_ranges(nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
                     ) -> np.ndarray:
     """Ranges (2, 2) of d_B and d_B' where the NLP's rows hold at half-width ``s``."""
@@ -296,19 +299,34 @@ def _fixture_ranges(nlp: HeightsNLP, x: np.ndarray, s: float, br: Branch
         h = np.linspace(a, b, 161)
         X = np.repeat(x[:, None], h.size, axis=1)
         X[idx] = h
-        ok = nlp.rows_hold(X, s, br)
         k = int(np.argmin(np.abs(h - x[idx])))
-        if not ok[k]:
-            out[j] = (x[idx], x[idx])
-            continue
-        lo = k
-        while lo > 0 and ok[lo - 1]:
-            lo -= 1
-        hi = k
-        while hi < h.size - 1 and ok[hi + 1]:
-            hi += 1
-        out[j] = (h[lo], h[hi])
+        # only the run of grid heights around k is needed (often empty): ask for k, then a
+        # band around it, then all; rows_hold takes its toppling data from the first
+        # column, so h[0] leads every call and the verdicts are those of the full grid
+        for half in (0, _RANGE_BAND, h.size):
+            cols = np.unique(np.r_[0, max(k - half, 0):min(k + half, h.size - 1) + 1])
+            known = np.zeros(h.size, dtype=bool)
+            known[cols] = True
+            ok = np.zeros(h.size, dtype=bool)
+            ok[cols] = nlp.rows_hold(X[:, cols], s, br)
+            lo, hi = _run(ok, k)
+            if not ok[k] or ((lo == 0 or known[lo - 1])
+                             and (hi == h.size - 1 or known[hi + 1])):
+                break
+        out[j] = (h[lo], h[hi]) if ok[k] else (x[idx], x[idx])
     return out
+
+
+def _run(ok: np.ndarray, k: int) -> tuple[int, int]:
+    """Ends of the run of True in ``ok`` that holds index ``k`` (``(k, k)`` if none)."""
+    lo = hi = k
+    if not ok[k]:
+        return lo, hi
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    while hi < ok.size - 1 and ok[hi + 1]:
+        hi += 1
+    return lo, hi
 
 
 def _with_best_closure(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float,

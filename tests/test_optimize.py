@@ -167,6 +167,36 @@ def loose11(fig11, opt11_nlp):
     return Design.from_heights(fig11, *sol.heights), sol
 
 
+def test_fixture_ranges_are_those_of_the_whole_grid(fig11, opt11_nlp):
+    """_fixture_ranges asks rows_hold about a band of heights around the NLP's first; its
+    ranges are the runs of the whole 161-height grid (rows_hold on every height at once),
+    for the NLP's design and for neighbours at other half-widths (empty and long runs)."""
+    from gripalign_opt.optimize import _RANGE_BAND, _fixture_ranges, _height_range, _nlp_for
+
+    nlp, _ = _nlp_for(fig11, opt11_nlp.stats.theta_grid, opt11_nlp.stats.margin_mm)
+    br, x = opt11_nlp.branch, opt11_nlp.nlp_solution.heights
+    runs = []
+    for s in (0.0, 0.5 * opt11_nlp.s_nlp_mm, opt11_nlp.s_nlp_mm, 2.0):
+        got = _fixture_ranges(nlp, x, s, br)
+        for j, idx, e in ((0, 2, br.e_B), (1, 3, br.e_B_prime)):
+            h = np.linspace(*_height_range(fig11, e), 161)
+            X = np.repeat(x[:, None], h.size, axis=1)
+            X[idx] = h
+            ok = nlp.rows_hold(X, s, br)
+            k = int(np.argmin(np.abs(h - x[idx])))
+            run = np.flatnonzero(ok)
+            if ok[k]:   # the run of ok that holds k
+                edges = np.flatnonzero(np.diff(np.r_[False, ok, False].astype(int)))
+                lo, hi = next((a, b - 1) for a, b in edges.reshape(-1, 2) if a <= k < b)
+                want = (h[lo], h[hi])
+                runs.append(hi - lo + 1)
+            else:
+                want = (x[idx], x[idx])
+                runs.append(0)
+            assert tuple(got[j]) == want, (s, j, run)
+    assert 0 in runs and max(runs) > 2 * _RANGE_BAND + 1, runs   # all three stages taken
+
+
 def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11, opt11_nlp, loose11):
     assert opt11.success and opt11.design.certificate.valid
     # an independent re-judgement at half the theta step
