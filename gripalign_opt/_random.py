@@ -102,7 +102,7 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     all the same.  A window of many mm costs a long scan and says nothing more about the
     race.  A top-level function, for process pools.
     """
-    from .offset import LATTICE_MM, half_width_batch
+    from .offset import LATTICE_MM, _engine_arrays
     from .optimize import optimize_design
     from .sampler import sample_designs
 
@@ -115,9 +115,8 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
         s_hw = s.best.certificate.half_width_mm if s.success else 0.0
         return (i, s.success, s_hw, o.success, o.half_width_mm, o.message)
     s_hw = 0.0
-    if s.success:
-        ds = list(s.designs)
-        s_hw = float(np.max(half_width_batch(p, ds, max_mm=cap_mm,
-                                             closure_ok=np.ones(len(ds), dtype=bool))))
+    if s.success:   # only the best half-width: the argmax scan, on the sampler's arrays
+        s_hw = float(np.max(_engine_arrays(p, *s.designs.arrays()).half_widths(cap_mm,
+                                                                                top=True)))
     o = optimize_design(p, target_mm=max(s_hw, LATTICE_MM))
     return (i, s.success, s_hw, o.success, min(o.half_width_mm, cap_mm), o.message)
