@@ -60,3 +60,9 @@ def reuse_optimize(monkeypatch):
                                                 for m in ("optimize", "compare", "tradeoffs"))
     for mod in (optimize_mod, compare_mod, tradeoffs_mod):
         monkeypatch.setattr(mod, "optimize_design", _optimised)
+
+
+def pytest_collection_modifyitems(items):
+    """Heavy tests first (stable otherwise): the two xdist workers then finish together
+    instead of one running a long test alone at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("heavy") is None)

@@ -3,9 +3,12 @@
 import io
 import math
 
+import pytest
+
 from gripalign_opt.bench import main_bench, tip_set
 
 
+@pytest.mark.heavy
 def test_quick_bench_report_and_numbers():
     buf = io.StringIO()
     res = main_bench(quick=True, out=buf)

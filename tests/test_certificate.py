@@ -75,6 +75,7 @@ def _designs_for_resolution(n_random=150, n_fig12=50):
     return designs
 
 
+@pytest.mark.heavy
 def test_resolution_is_fine_enough():
     """Refining theta 4x and the friction grid changes no verdict on 201 designs."""
     designs = _designs_for_resolution()
@@ -91,6 +92,7 @@ def test_resolution_is_fine_enough():
     assert n_valid >= 20
 
 
+@pytest.mark.heavy
 def test_window_resolution_is_fine_enough():
     rng = np.random.default_rng(9)
     for d in [example_design("fig12")] + _perturbed_fig12(rng, 6, scale=0.7):

@@ -127,6 +127,7 @@ def test_lazy_certificates_equal_certify():
 
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("cap", [None, 0.6])
 def test_half_widths_equal_the_windows_ends(cap):
     """The ranking's half-widths (both ends scanned together, the nearer one bisected)

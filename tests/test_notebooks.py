@@ -19,6 +19,7 @@ def test_there_are_notebooks():
     assert any(p.name.startswith("01_") for p in NOTEBOOKS)
 
 
+@pytest.mark.heavy
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")

@@ -329,11 +329,12 @@ def test_embedded_parts_agree_with_the_sampler_at_k20(name):
         assert o.design.certificate.valid
 
 
+@pytest.mark.heavy
 def test_many_vertices_at_least_the_sampler_at_k20():
     """The 12-vertex part: the best NLP solutions' certified windows are lopsided (the
     certificate's continuation cuts the top end the NLP's stall rule keeps), and only
     their own polish (``WIDE_PROMISE``) reaches the sampler's best at k = 20, a narrow
-    island at d_A' = 3.8 mm.  The ranked sampler scans every sampled window in full."""
+    island at d_A' = 3.8 mm.  Only the sampled designs aligned at +-2 mm are scanned."""
     from gripalign_opt.offset import LATTICE_MM, _engine_arrays
 
     p = load_problem("many_vertices")
@@ -348,6 +349,7 @@ def test_many_vertices_at_least_the_sampler_at_k20():
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
 
 
+@pytest.mark.heavy
 def test_second_start_reaches_a_basin_the_nlp_misses():
     """Part 16 of seed 7: the NLP's polished design has 1.2 mm and the sampler at k = 3 no
     better start, while the sampler at k = 20 (not a start of the optimiser) has >= 3 mm;

@@ -106,6 +106,7 @@ def test_cli_plot_result_kinds(tmp_path, capsys, reuse_optimize):
     assert "2: paper" in capsys.readouterr().out
 
 
+@pytest.mark.heavy
 def test_cli_plot_pareto_and_map(tmp_path, reuse_optimize):
     out = tmp_path / "p.svg"
     assert main(["plot", "pareto", "fig11", "--n", "2", "-o", str(out)]) == 0

@@ -34,6 +34,7 @@ def test_cli_reference_names_every_subcommand_and_option():
                     assert opt in section, (name, opt)
 
 
+@pytest.mark.heavy
 def test_tour_figures_are_the_scripts(tmp_path):
     shown = set(re.findall(r"\]\((notebooks/figures/[^)]+\.png)\)", README))
     assert shown == {f"{_readme.FIGURE_DIR}/{f}" for f in _readme.FIGURES}

@@ -42,6 +42,7 @@ def test_naive_and_fast_agree_on_embedded_parts(name):
         assert sa[k] == sb[k]
 
 
+@pytest.mark.heavy
 def test_naive_and_fast_agree_on_random_parts():
     rng = np.random.default_rng(42)
     n_with = 0
