@@ -281,7 +281,7 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if res.limiting:
         # the NLP's rows; the polish may have moved the design off them
         at = "at the NLP's optimum" if st.polish_rounds else ""
-        print(f"  limited by{' ' + at if at else ''}: {', '.join(res.limiting)}")
+        print(f"  limited by{' (' + at + ')' if at else ''}: {', '.join(res.limiting)}")
     if sres is not None:
         if sres.best is None:
             print(f"sampler k = {args.k}: {sres.message}")
