@@ -452,6 +452,12 @@ class _Verdicts:
         self.window = (lo, hi)
 
 
+def _heights_offsets(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heights (S, 4) and jaw offsets ``(x_AB, x_A'B')`` (S, 2) (mm) of contact points
+    ``P`` (S, 4, 2) in the roles (A, A', B, B')."""
+    return P[..., 1], np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+
+
 def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
            resolution_deg: float, friction: np.ndarray,
            known: dict[str, tuple[np.ndarray, Any]] | None = None) -> _Verdicts:
@@ -472,8 +478,7 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     theta = theta_grid(td, resolution_deg)
     fr = friction
     known = known or {}
-    H = P[..., 1]
-    O = np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+    H, O = _heights_offsets(P)
     if "pair" in known:
         inv_p, pc = known["pair"]
     else:

@@ -699,27 +699,26 @@ class _WindowEngine:
         gap = int(np.max(b - a, initial=0))
         if 2 < gap and rows.size * (gap - 1) <= _SPECULATE_KEYS:
             # few designs: one call for every lattice point inside (a, b) costs less than
-            # the bisection's calls (each pays a fixed cost); the bisection is then replayed
-            # on those verdicts, so the answer is the bisection's
+            # the bisection's calls (each pays a fixed cost); the bisection below then
+            # reads those verdicts, so the answer is the bisection's
             t = np.arange(1, gap)
             inside = t[None, :] < (b - a)[:, None]                      # (R, gap - 1)
             r_i, t_i = np.nonzero(inside)
-            al = np.zeros(inside.shape, dtype=bool)
-            al[r_i, t_i] = self.aligned(rows[r_i], sign * (a[r_i] + t[t_i]))
+            known = np.zeros(inside.shape, dtype=bool)
+            known[r_i, t_i] = self.aligned(rows[r_i], sign * (a[r_i] + t[t_i]))
             a0 = a.copy()
-            while todo.size:
-                todo = todo[b[todo] - a[todo] > 1]
-                mid = (a[todo] + b[todo]) // 2
-                ok = al[todo, mid - a0[todo] - 1]
-                a[todo] = np.where(ok, mid, a[todo])
-                b[todo] = np.where(ok, b[todo], mid)
-            return a
+
+            def aligned(i: np.ndarray, mid: np.ndarray) -> np.ndarray:
+                return known[i, mid - a0[i] - 1]
+        else:
+            def aligned(i: np.ndarray, mid: np.ndarray) -> np.ndarray:
+                return self.aligned(rows[i], sign * mid)
         while todo.size:
             todo = todo[b[todo] - a[todo] > 1]
             if not todo.size:
                 break
             mid = (a[todo] + b[todo]) // 2
-            al = self.aligned(rows[todo], sign * mid)
+            al = aligned(todo, mid)
             a[todo] = np.where(al, mid, a[todo])
             b[todo] = np.where(al, b[todo], mid)
         return a

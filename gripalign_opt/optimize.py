@@ -383,6 +383,13 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     return _certified(problem, design, best, rounds, max(0.0, min(-w[0], w[1])))
 
 
+def _scan_cap(hw_mm: float, target_mm: float) -> float:
+    """How far (mm) windows are scanned to rank candidates against a half-width ``hw_mm``:
+    a little beyond what a polish can add to it (four of its largest steps, plus 0.5 mm),
+    never beyond ``target_mm``."""
+    return min(hw_mm + 4 * max(POLISH_STEPS_MM) + 0.5, target_mm)
+
+
 def _rank(cert: Certificate, half_width_mm: float | None = None) -> tuple[float, float, float]:
     """The ranking key of DESIGN.md: (half-width, ``margin_mm``, ``closure_margin``), the
     half-width the certificate's unless given (a window scanned only so far)."""
@@ -427,7 +434,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
                                                         + 1))
             if not rows.size:
                 break
-            cap = min(best_key[0] + 4 * max(POLISH_STEPS_MM) + 0.5, target_mm)
+            cap = _scan_cap(best_key[0], target_mm)
             hws = eng.half_widths(cap, rows, top=True)
             keys = {int(i): _rank(ok[i][1], float(hws[i])) for i in rows}
             j = max(keys, key=lambda i: keys[i])
@@ -850,8 +857,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     start = "NLP"
     if polish and seed_k is not None and polished.certificate.half_width_mm < target:
         c = polished.certificate
-        seed = _sampler_seed(problem, seed_k, min(c.half_width_mm + 4 * max(POLISH_STEPS_MM)
-                                                  + 0.5, target))
+        seed = _sampler_seed(problem, seed_k, _scan_cap(c.half_width_mm, target))
         if seed is not None:
             # the coarse steps first; the last step and the full certificate only for a
             # start that comes near the NLP's design (they cost the most)

@@ -26,8 +26,8 @@ from typing import Any, Callable
 import numpy as np
 
 from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
-                          _closure_arrays, _closure_columns, _judge, _pair_conditions,
-                          _PAIR_CONDITIONS, _Verdicts, _wrench_columns)
+                          _closure_arrays, _closure_columns, _heights_offsets, _judge,
+                          _pair_conditions, _PAIR_CONDITIONS, _Verdicts, _wrench_columns)
 from .offset import theta_grid
 from .design import Contact, Design
 from .errors import GripAlignError
@@ -464,8 +464,7 @@ class RankedDesigns(Sequence):
         """Heights ``(d_A, d_A', d_B, d_B')`` (S, 4) and jaw offsets ``(x_AB, x_A'B')``
         (S, 2) of the solutions in rank order (mm), as :meth:`Design.arrays` gives them,
         without building the designs."""
-        P = _solution_arrays(self._pts, self.tip_indices())[0]
-        return P[..., 1], np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+        return _heights_offsets(_solution_arrays(self._pts, self.tip_indices())[0])
 
 
 _EMPTY = np.zeros((0, 4), dtype=np.int32)

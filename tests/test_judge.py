@@ -143,9 +143,7 @@ def test_half_widths_equal_the_windows_ends(cap):
         res = S.sample_designs(p, 4, rank=False, progress=False)
         if not res.success:
             continue
-        P, _, _ = S._solution_arrays(S.sample_points(p, 4), res.designs.tip_indices())
-        H = P[..., 1]
-        O = np.column_stack([P[:, 2, 0] - P[:, 0, 0], P[:, 3, 0] - P[:, 1, 0]])
+        H, O = res.designs.arrays()
         ok = np.ones(len(H), dtype=bool)
         eng = _WindowEngine(p, H, O, ok, DEFAULT_RESOLUTION_DEG, p.friction.grid())
         reach = _default_reach_mm(p) if cap is None else cap

@@ -329,22 +329,29 @@ def test_embedded_parts_agree_with_the_sampler_at_k20(name):
         assert o.design.certificate.valid
 
 
+def _sampled_best(p, k, floor_mm, cap_mm):
+    """The largest half-width (mm) of the sampler's solutions at ``k`` among those of at
+    least ``floor_mm``, scanned to ``cap_mm`` (0 if none): a window that holds
+    [-floor, floor] is aligned at both ends, so only those designs are scanned."""
+    from gripalign_opt.offset import LATTICE_MM, _engine_arrays
+
+    eng = _engine_arrays(p, *sample_designs(p, k, rank=False, progress=False).designs.arrays())
+    rows = np.flatnonzero(eng.aligned_both_ways(int(round(floor_mm / LATTICE_MM))))
+    return float(np.max(eng.half_widths(cap_mm, rows), initial=0.0))
+
+
 @pytest.mark.heavy
 def test_many_vertices_at_least_the_sampler_at_k20():
     """The 12-vertex part: the best NLP solutions' certified windows are lopsided (the
     certificate's continuation cuts the top end the NLP's stall rule keeps), and only
     their own polish (``WIDE_PROMISE``) reaches the sampler's best at k = 20, a narrow
     island at d_A' = 3.8 mm.  Only the sampled designs aligned at +-2 mm are scanned."""
-    from gripalign_opt.offset import LATTICE_MM, _engine_arrays
-
     p = load_problem("many_vertices")
     o = optimize_design(p)
     assert o.success and o.design.certificate.valid
     # a design wider than 2 mm is aligned at +-2 mm: only those are scanned, and only to
     # just past the optimiser's half-width (a wider one would fail the claim either way)
-    eng = _engine_arrays(p, *sample_designs(p, 20, rank=False, progress=False).designs.arrays())
-    rows = np.flatnonzero(eng.aligned_both_ways(int(round(2.0 / LATTICE_MM))))
-    s_hw = float(np.max(eng.half_widths(o.half_width_mm + 0.05, rows), initial=0.0))
+    s_hw = _sampled_best(p, 20, 2.0, o.half_width_mm + 0.05)
     assert s_hw > 2.0   # the island is there: the claim has teeth
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
 
@@ -355,16 +362,13 @@ def test_second_start_reaches_a_basin_the_nlp_misses():
     better start, while the sampler at k = 20 (not a start of the optimiser) has >= 3 mm;
     the second start at k = 10 (``SEED_K``) must bring the optimiser to it."""
     from gripalign_opt._random import random_problem
-    from gripalign_opt.offset import LATTICE_MM, _engine_arrays
+    from gripalign_opt.offset import LATTICE_MM
 
     rng = np.random.default_rng(7)
     for _ in range(17):
         p = random_problem(rng)
     cap = RACE_CAP_MM
-    # a window that holds [-cap, cap] is aligned at both ends: scan only those designs
-    eng = _engine_arrays(p, *sample_designs(p, 20, rank=False, progress=False).designs.arrays())
-    rows = np.flatnonzero(eng.aligned_both_ways(int(round(cap / LATTICE_MM))))
-    s_hw = float(np.max(eng.half_widths(cap + LATTICE_MM, rows), initial=0.0))
+    s_hw = _sampled_best(p, 20, cap, cap + LATTICE_MM)
     assert s_hw >= cap   # the claim has teeth: the NLP's own start gives 1.2 mm here
     o = optimize_design(p, target_mm=cap)
     assert o.success and o.design.certificate.valid
