@@ -295,6 +295,30 @@ def test_cached_path_two_gives_the_uncached_windows():
         assert not offset_response(p, d, h + LATTICE_MM).aligned
 
 
+def test_path_two_cache_keeps_where_path_one_ended():
+    """Path 2 starts where path 1 ended, so that index is part of its cache key.  Part 11
+    of the random race at k = 6 has designs that share F's height, F2's combination and
+    the offset but leave path 1 at different points: the outcomes and final angles of
+    every design at 0.75, 1.5 and 2.25 mm equal those of an engine that computes path 2
+    for every design.  (Dropping the index from the key changes 14 final angles here.)"""
+    from gripalign_opt._random import random_problem
+    from gripalign_opt.offset import _engine
+
+    rng = np.random.default_rng(20261213)
+    for _ in range(12):
+        p = random_problem(rng)
+    ds = list(S.sample_designs(p, 6, rank=False, progress=False).designs)
+    rows = np.repeat(np.arange(len(ds)), 3)
+    js = np.tile(np.array([150, 300, 450]), len(ds))
+    cached = _engine(p, ds)
+    code, final, _ = cached.evaluate(rows, js)
+    assert cached._p2c is not None and cached._p2c.n > 0
+    plain = _engine(p, ds)
+    plain._p2c = None
+    code0, final0, _ = plain.evaluate(rows, js)
+    assert np.array_equal(code, code0) and np.array_equal(final, final0)
+
+
 def test_speculative_bisection_is_the_bisection(monkeypatch):
     """On a few designs the engine asks for every lattice point inside a bisection's
     interval at once and replays the bisection on those verdicts: the same answers as
