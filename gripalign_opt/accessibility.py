@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import _chord_from, _theta, chord, rotated_vertices
+from .geometry import _chord_end, _theta, chord, rotated_vertices
 from .problem import Problem
 
 __all__ = ["clearance_B", "clearance_B_prime", "chord_end_rate", "clearance_rates", "h_theta",
@@ -117,15 +117,10 @@ def gap_grid(problem: Problem, theta: np.ndarray, d_drive: np.ndarray, d_fix: np
     N, T = d_drive.size, theta.size
     hd = np.broadcast_to(d_drive[:, None], (N, T))
     hf = np.broadcast_to(d_fix[:, None], (N, T))
-    cd, cf = _chord_from(problem, V, hd), _chord_from(problem, V, hf)
-    if side == "right":
-        g = gap(cd.x_right, cf.x_right, offset[:, None], side)
-    else:
-        g = gap(cd.x_left, cf.x_left, offset[:, None], side)
+    (xd, ed), (xf, ef) = _chord_end(V, hd, side), _chord_end(V, hf, side)
+    g = gap(xd, xf, offset[:, None], side)
     if not rates:
         return g
-    ed = cd.edge_right if side == "right" else cd.edge_left
-    ef = cf.edge_right if side == "right" else cf.edge_left
     rd, rf = _rate(problem, V[0], theta, hd, ed), _rate(problem, V[0], theta, hf, ef)
     return g, (rd - rf) if side == "right" else (rf - rd)
 

@@ -16,7 +16,7 @@ import numpy as np
 from .accessibility import _rate, gap
 from .design import ROLES, Design
 from .errors import GripAlignError
-from .geometry import _chord_from, chord, rotated_vertices, theta_T_many, vertex_functions
+from .geometry import _chord_end, chord, rotated_vertices, theta_T_many, vertex_functions
 from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, offset_window,
                      theta_grid, window_batch)  # noqa: F401  (window_batch: kept importable here)
 from .problem import Problem
@@ -180,8 +180,7 @@ def _chord_ends(problem: Problem, theta: np.ndarray, h: np.ndarray, side: str
     """Chord end x (mm) and its theta-rate (mm/rad) at heights ``h`` (U,) on the grid: (U, T)."""
     V = rotated_vertices(problem, theta)[None]
     hh = np.broadcast_to(h[:, None], (h.size, theta.size))
-    c = _chord_from(problem, V, hh)
-    x, e = (c.x_right, c.edge_right) if side == "right" else (c.x_left, c.edge_left)
+    x, e = _chord_end(V, hh, side)
     return x, _rate(problem, V[0], theta, hh, e)
 
 

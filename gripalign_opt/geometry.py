@@ -121,9 +121,10 @@ def _right_chords(problem: Problem, theta: np.ndarray, h: np.ndarray
     """Right chord end at N heights ``h`` on a theta grid: ``(edge_right, x_right)``, each
     (N, T); one chord per distinct height (tips at one height share it)."""
     uh, inv = np.unique(h, return_inverse=True)
-    ch = chord_grid(problem, theta, np.broadcast_to(uh[:, None], (uh.size, theta.size)))
+    x, e = _chord_end(rotated_vertices(problem, theta)[None],
+                      np.broadcast_to(uh[:, None], (uh.size, theta.size)), "right")
     inv = inv.reshape(-1)
-    return ch.edge_right[inv], ch.x_right[inv]
+    return e[inv], x[inv]
 
 
 def _chord_from(problem: Problem, P: np.ndarray, h: np.ndarray) -> Chord:
@@ -146,6 +147,41 @@ def _chord_from(problem: Problem, P: np.ndarray, h: np.ndarray) -> Chord:
                       np.nan)
         out += [xe, e, we]
     return Chord(*out)
+
+
+def _chord_end(P: np.ndarray, h: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """One end of the chord at heights ``h`` on rotated vertices ``P`` (..., n, 2), the
+    leading shape of ``P`` broadcasting to that of ``h``: ``(x, edge)`` as ``x_right,
+    edge_right`` (or the left ones) of :func:`_chord_from`, the same numbers (the same
+    comparisons, and its arithmetic on the chosen edge only); NaN and -1 where the
+    height misses the part."""
+    h = np.asarray(h, dtype=float)
+    lead = P.shape[:-2]
+    n = P.shape[-2]
+    za = P[..., 1]
+    zb = np.roll(za, -1, axis=-1)
+    ax = P[..., 0]
+    bx = np.roll(ax, -1, axis=-1)
+    dz = zb - za
+    # the edge condition as two bounds per edge: an edge of the other kind gets bounds no
+    # height passes (NaN heights pass none, as before)
+    if side == "right":
+        lo = np.where(dz > 0, za, np.inf)
+        hi = np.where(dz > 0, zb, -np.inf)
+        mask = (lo[..., :] < h[..., None]) & (h[..., None] <= hi)
+    else:
+        lo = np.where(dz < 0, zb, np.inf)
+        hi = np.where(dz < 0, za, -np.inf)
+        mask = (lo <= h[..., None]) & (h[..., None] < hi)
+    any_ = mask.any(axis=-1)
+    e = np.where(any_, np.argmax(mask, axis=-1), -1)
+    # gather the chosen edge's numbers by flat index (rows of P broadcast to h's shape)
+    rows = np.broadcast_to(np.arange(int(np.prod(lead))).reshape(lead), h.shape)
+    flat = rows * n + np.maximum(e, 0)
+    zae, dze, axe, bxe = (v.reshape(-1)[flat] for v in (za, dz, ax, bx))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (h - zae) / dze
+    return np.where(any_, axe + s * (bxe - axe), np.nan), e
 
 
 def chord(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray) -> Chord:

@@ -22,7 +22,7 @@ import numpy as np
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
-from .geometry import (_chord_from, _right_chords, com_position, rotated_vertices,
+from .geometry import (_chord_end, _right_chords, com_position, rotated_vertices,
                        vertex_functions)
 from .problem import Problem
 from .toppling import _toppling_slacks_on, pushing_slack
@@ -113,30 +113,6 @@ def theta_grid(theta_max: float, resolution_deg: float) -> np.ndarray:
     return np.linspace(0.0, theta_max, n)
 
 
-def _chord_x(problem: Problem, P: np.ndarray, h: np.ndarray, side: str) -> np.ndarray:
-    """One end of the chord at heights ``h`` (N, T) on rotated vertices ``P`` (1, T, n, 2):
-    the ``x_right`` (or ``x_left``) of :func:`~gripalign_opt.geometry.chord_grid`, with
-    the same arithmetic, without computing the other end."""
-    a, b = P, np.roll(P, -1, axis=-2)
-    za, zb = a[..., 1], b[..., 1]
-    hh = h[..., None]
-    dz = zb - za
-    if side == "right":
-        mask = (dz > 0) & (za < hh) & (hh <= zb)
-    else:
-        mask = (dz < 0) & (zb <= hh) & (hh < za)
-    any_ = mask.any(axis=-1)
-    ee = np.where(any_, np.argmax(mask, axis=-1), 0)[..., None]
-    ax, bx = np.broadcast_to(a[..., 0], mask.shape), np.broadcast_to(b[..., 0], mask.shape)
-    zae = np.take_along_axis(np.broadcast_to(za, mask.shape), ee, -1)[..., 0]
-    dze = np.take_along_axis(np.broadcast_to(dz, mask.shape), ee, -1)[..., 0]
-    axe = np.take_along_axis(ax, ee, -1)[..., 0]
-    bxe = np.take_along_axis(bx, ee, -1)[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (h - zae) / dze
-    return np.where(any_, axe + s * (bxe - axe), np.nan)
-
-
 def _first(mask: np.ndarray) -> np.ndarray:
     """Index of the first True along the last axis, or the length when none."""
     any_ = mask.any(axis=-1)
@@ -149,6 +125,9 @@ def _response_theta(problem: Problem, resolution_deg: float) -> np.ndarray:
     return theta_grid(th_max, resolution_deg)
 
 
+_TOPPLE_BLOCK = 60_000   # pairs x angles per block: temporaries that stay in cache
+
+
 def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
             friction: np.ndarray, table: bool | None = None, prune: bool | None = None
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -157,7 +136,7 @@ def _topple(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray
     push_bad = np.asarray(pushing_slack(problem, dAp, friction)) <= 0
     kf = np.full(N, T)
     why = np.full(N, _CODE[ALIGNED])
-    chunk = max(1, int(400_000 // T))
+    chunk = max(1, int(_TOPPLE_BLOCK // T))
     Vn = vertex_functions(problem, theta)[:, -1]
     t = com_position(problem, theta)[:, 0]
     for a in range(0, N, chunk):
@@ -275,20 +254,24 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     th = np.where(ok & np.isfinite(theta), theta, 0.0)
     V = rotated_vertices(problem, th.ravel()).reshape(M, K, -1, 2)
     n = V.shape[2]
+    Vf = V.reshape(-1, 2)
+    base = np.arange(M * K).reshape(M, K) * n     # row of (m, k)'s first vertex in Vf
     c, si = np.cos(th), np.sin(th)
     kk = np.clip(np.minimum(np.arange(K)[None, :], last[:, None] - 1), 0, None)
     cols_n, cols_t, q_all, xs = [], [], [], []
     broken = ~np.isfinite(theta)
     for ci in range(3):
         h = h0[ci][:, None] + s
-        ch = _chord_from(problem, V, h)
-        rt = right[ci][:, None]
-        x = np.where(rt, ch.x_right, ch.x_left)
-        e = np.where(rt, ch.edge_right, ch.edge_left)
+        rt = right[ci]
+        if rt.all() or not rt.any():   # only the end the tip touches
+            x, e = _chord_end(V, h, "right" if rt.all() else "left")
+        else:
+            x, e = np.empty((M, K)), np.empty((M, K), dtype=np.int64)
+            for side, rows in (("right", rt), ("left", ~rt)):
+                x[rows], e[rows] = _chord_end(V[rows], h[rows], side)
         broken = broken | np.isnan(x) | (e < 0)
-        ee = np.maximum(e, 0)[..., None, None]
-        a = np.take_along_axis(V, ee, axis=2)[:, :, 0]
-        b = np.take_along_axis(V, (ee + 1) % n, axis=2)[:, :, 0]
+        ee = np.maximum(e, 0)
+        a, b = Vf[base + ee], Vf[base + (ee + 1) % n]     # the edge's ends (M, K, 2)
         u = (b - a) / np.linalg.norm(b - a, axis=-1, keepdims=True)   # edge direction
         q = np.stack([np.nan_to_num(x), h], axis=-1)
         # the tip's place along its edge, in body coordinates (the rotation undone): the
@@ -470,14 +453,24 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
 
 
 
+#: Bytes one cache may use in its dense form (ids x lattice offsets); past that it keeps
+#: sorted keys instead
+_DENSE_BYTES = 160 * 2**20
+
+
 class _Cache:
     """Results keyed by (unique id, lattice index), for vectorised look-up.
 
-    Keys are kept sorted with a pointer into an append-only value store, so adding
-    results never moves the stored values.
+    With ``n_ids`` (ids are ``0 .. n_ids - 1``) the results sit in a dense block over the
+    lattice offsets asked so far, grown as needed, so a look-up is one index; when the
+    block would exceed ``_DENSE_BYTES`` (or without ``n_ids``) the keys are kept sorted
+    with a pointer into an append-only value store, so adding results never moves the
+    stored values.  Both forms compute the misses of a call in the same order (by id,
+    then offset) and return the same values.
     """
 
-    def __init__(self, n_fields: int, limit: int | None = None):
+    def __init__(self, n_fields: int, limit: int | None = None, n_ids: int | None = None):
+        self.n_fields = n_fields
         self.keys = np.empty(0, dtype=np.int64)
         self.ptr = np.empty(0, dtype=np.int64)
         self.store = np.empty((1024, n_fields))
@@ -485,6 +478,12 @@ class _Cache:
         # at most this many entries are kept (the cache is emptied when a call would
         # exceed it); None: unbounded
         self.limit = limit
+        # dense form: values (n_ids * span, n_fields), filled (n_ids * span,), offsets
+        # j0 .. j0 + span - 1
+        self._n_ids = n_ids if limit is None else None
+        self._vals: np.ndarray | None = None
+        self._filled: np.ndarray | None = None
+        self._j0 = self._span = 0
 
     def _lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pos = np.searchsorted(self.keys, key)
@@ -497,6 +496,8 @@ class _Cache:
 
     def get_at(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
         """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``."""
+        if self._n_ids is not None and ids.size and self._cover(int(js.min()), int(js.max())):
+            return self._get_dense(ids, js, compute)
         key = ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
         pos, hit = self._lookup(key)
         if not hit.all() and self.limit is not None and \
@@ -522,6 +523,65 @@ class _Cache:
             pos, hit = self._lookup(key)
         return self.store[self.ptr[pos]]
 
+    def _cover(self, j_lo: int, j_hi: int) -> bool:
+        """Make the dense block span offsets ``j_lo .. j_hi``; False (and the sorted form
+        from now on) if it would not fit."""
+        if self._vals is not None and self._j0 <= j_lo and j_hi < self._j0 + self._span:
+            return True
+        lo, hi = j_lo, j_hi
+        if self._vals is not None:
+            lo, hi = min(lo, self._j0), max(hi, self._j0 + self._span - 1)
+        cell = self._n_ids * (8 * self.n_fields + 1)
+        if cell * (hi - lo + 1) > _DENSE_BYTES:
+            self._to_sorted()
+            return False
+        if self._vals is not None:
+            # grow by half the span on the side that grows, if that fits, so that a scan
+            # outwards re-allocates rarely
+            pad = self._span // 2
+            plo = lo - (pad if j_lo < self._j0 else 0)
+            phi = hi + (pad if j_hi >= self._j0 + self._span else 0)
+            if cell * (phi - plo + 1) <= _DENSE_BYTES:
+                lo, hi = plo, phi
+        span = hi - lo + 1
+        vals = np.empty((self._n_ids, span, self.n_fields))
+        filled = np.zeros((self._n_ids, span), dtype=bool)
+        if self._vals is not None:
+            a = self._j0 - lo
+            vals[:, a:a + self._span] = self._vals.reshape(self._n_ids, self._span, -1)
+            filled[:, a:a + self._span] = self._filled.reshape(self._n_ids, self._span)
+        self._vals, self._filled = vals.reshape(-1, self.n_fields), filled.reshape(-1)
+        self._j0, self._span = lo, span
+        return True
+
+    def _get_dense(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
+        flat = ids.astype(np.int64) * self._span + (js.astype(np.int64) - self._j0)
+        have = self._filled[flat]
+        if not have.all():
+            miss = np.flatnonzero(~have)
+            new, first = np.unique(flat[miss], return_index=True)
+            res = compute(miss[first])
+            self._vals[new] = (res if isinstance(res, np.ndarray)
+                               else np.column_stack(res)).astype(float)
+            self._filled[new] = True
+            self.n += new.size
+        return self._vals[flat]
+
+    def _to_sorted(self) -> None:
+        """Move the dense block's entries to the sorted form and stay there."""
+        self._n_ids = None
+        if self._vals is None:
+            return
+        cells = np.flatnonzero(self._filled)
+        ids, cols = np.divmod(cells, self._span)
+        self.keys = ids * (1 << 32) + (cols + self._j0 + (1 << 31))   # ascending
+        m = cells.size
+        self.store = np.empty((max(1024, m), self.n_fields))
+        self.store[:m] = self._vals[cells]
+        self.ptr = np.arange(m, dtype=np.int64)
+        self.n = m
+        self._vals = self._filled = None
+
 
 class _WindowEngine:
     """Offset responses of N designs on the offset lattice, with shared, cached parts."""
@@ -544,14 +604,15 @@ class _WindowEngine:
         self.cbp, bpid = np.unique(np.column_stack([self.il, O[:, 1]]), axis=0,
                                    return_inverse=True)
         self.bid, self.bpid = bid.reshape(-1), bpid.reshape(-1)
-        self._pc, self._bc, self._bpc = _Cache(3), _Cache(2), _Cache(2)
+        self._pc = _Cache(3, n_ids=len(self.up))
+        self._bc, self._bpc = _Cache(2, n_ids=len(self.cb)), _Cache(2, n_ids=len(self.cbp))
         # path 1 of the continuation depends on (A, A') and F's combination only
         self.t1r, t1r = np.unique(np.column_stack([self.pair, self.bid]), axis=0,
                                   return_inverse=True)
         self.t1l, t1l = np.unique(np.column_stack([self.pair, self.bpid]), axis=0,
                                   return_inverse=True)
         self.it1 = np.column_stack([t1r.reshape(-1), t1l.reshape(-1)])
-        self._t1c = (_Cache(2), _Cache(2))
+        self._t1c = (_Cache(2, n_ids=len(self.t1r)), _Cache(2, n_ids=len(self.t1l)))
         # path 2 depends on (F's side, F's height, F2's combination, where path 1 ended)
         self._n_fh = max(self.hr.size, self.hl.size)
         n_ids = 2 * _K1_MAX * self._n_fh * max(len(self.cb), len(self.cbp))
@@ -568,7 +629,7 @@ class _WindowEngine:
 
         def compute(i: np.ndarray, d: np.ndarray):
             h = np.broadcast_to((hs[i] + d)[:, None], (i.size, T))
-            return _chord_x(self.problem, self._V, h, side)
+            return _chord_end(self._V, h, side)[0]
         return cache.get(ids, js, compute)
 
     def _contacts(self, side: str, i: np.ndarray, d: np.ndarray):

@@ -85,6 +85,30 @@ def test_chord_against_brute_force(seed):
         assert not visible_edges(p, t)[0, ch.edge_left[0]]
 
 
+def test_one_chord_end_equals_both_ends_bit_for_bit():
+    """The one-sided chord end (the window engine's and the accessibility checks') gives
+    the numbers of the two-sided chord, heights at vertices, above and below the part
+    included, for rotated vertices shared by all heights and given per height."""
+    from gripalign_opt.geometry import _chord_end, _chord_from
+
+    rng = np.random.default_rng(7)
+    for _ in range(8):
+        p = random_problem(rng)
+        th = np.linspace(0.0, p.theta_d, 37)
+        V = rotated_vertices(p, th)                                   # (T, n, 2)
+        top = float(V[..., 1].max())
+        h = rng.uniform(-1.0, top + 1.0, (9, th.size))
+        h[0] = V[:, 2, 1]                                              # exactly at a vertex
+        h[1, :3] = np.nan
+        for P in (V[None], np.broadcast_to(V, (9,) + V.shape).copy()):
+            ch = _chord_from(p, P, h)
+            for side, x0, e0 in (("right", ch.x_right, ch.edge_right),
+                                 ("left", ch.x_left, ch.edge_left)):
+                x, e = _chord_end(P, h, side)
+                assert np.array_equal(e, e0)
+                assert np.array_equal(x, x0, equal_nan=True)
+
+
 def test_chord_misses_above_the_part():
     p = load_problem("fig11")
     ch = chord(p, 0.0, 200.0)

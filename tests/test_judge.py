@@ -295,6 +295,36 @@ def test_cached_path_two_gives_the_uncached_windows():
         assert not offset_response(p, d, h + LATTICE_MM).aligned
 
 
+@pytest.mark.parametrize("cap", [0, 2_000, 10**9], ids=["sorted", "dense-then-sorted", "dense"])
+def test_engine_cache_forms_return_what_was_computed(monkeypatch, cap):
+    """The window engine's cache, in its dense form, its sorted form and switching from
+    one to the other when the dense block outgrows its budget: every look-up returns the
+    value computed for its (id, offset), each key is computed once, and the misses of a
+    call are computed in (id, offset) order."""
+    import gripalign_opt.offset as O
+
+    monkeypatch.setattr(O, "_DENSE_BYTES", cap)
+    rng = np.random.default_rng(5)
+    c = O._Cache(2, n_ids=7)
+    seen: set[tuple[int, int]] = set()
+    dense_used = False
+    for reach in (5, 12, 40, 90, 30):       # the offsets asked spread, then shrink
+        ids = rng.integers(0, 7, 300)
+        js = rng.integers(-reach, reach + 1, 300)
+
+        def compute(sel):
+            keys = list(zip(ids[sel].tolist(), js[sel].tolist()))
+            assert keys == sorted(keys) and not seen & set(keys)
+            seen.update(keys)
+            return np.column_stack([ids[sel] * 1000.0 + js[sel], -js[sel] * 0.5])
+        got = c.get_at(ids, js, compute)
+        assert np.array_equal(got, np.column_stack([ids * 1000.0 + js, -js * 0.5]))
+        dense_used |= c._vals is not None
+        assert c.n == len(seen)
+    assert dense_used == (cap > 0)
+    assert (c._n_ids is None) == (cap < 10**9)     # the middle budget ends sorted
+
+
 def test_path_two_cache_keeps_where_path_one_ended():
     """Path 2 starts where path 1 ended, so that index is part of its cache key.  Part 11
     of the random race at k = 6 has designs that share F's height, F2's combination and
