@@ -560,7 +560,7 @@ class _Cache:
         if not have.all():
             miss = np.flatnonzero(~have)
             new, first = np.unique(flat[miss], return_index=True)
-            res = compute(miss[first])
+            res = compute(miss[first])   # asks other caches, never this one (flat's span)
             self._vals[new] = (res if isinstance(res, np.ndarray)
                                else np.column_stack(res)).astype(float)
             self._filled[new] = True
