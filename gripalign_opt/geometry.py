@@ -128,33 +128,19 @@ def _right_chords(problem: Problem, theta: np.ndarray, h: np.ndarray
 
 
 def _chord_from(problem: Problem, P: np.ndarray, h: np.ndarray) -> Chord:
-    a, b = P, np.roll(P, -1, axis=-2)
-    za, zb = a[..., 1], b[..., 1]
-    hh = h[..., None]
-    dz = zb - za
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (hh - za) / dz
-    x = a[..., 0] + s * (b[..., 0] - a[..., 0])
-    up = (dz > 0) & (za < hh) & (hh <= zb)   # visible edge, lower vertex excluded
-    down = (dz < 0) & (zb <= hh) & (hh < za)  # invisible edge
     out = []
-    for mask in (up, down):
-        any_ = mask.any(axis=-1)
-        e = np.where(any_, np.argmax(mask, axis=-1), -1)
-        ee = np.maximum(e, 0)[..., None]
-        xe = np.where(any_, np.take_along_axis(x, ee, -1)[..., 0], np.nan)
-        we = np.where(any_, np.take_along_axis(s, ee, -1)[..., 0] * problem.lengths[ee[..., 0]],
-                      np.nan)
-        out += [xe, e, we]
+    for side in ("right", "left"):
+        out += _chord_end(P, h, side, lengths=problem.lengths)
     return Chord(*out)
 
 
-def _chord_end(P: np.ndarray, h: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+def _chord_end(P: np.ndarray, h: np.ndarray, side: str, *, lengths: np.ndarray | None = None
+               ) -> tuple[np.ndarray, ...]:
     """One end of the chord at heights ``h`` on rotated vertices ``P`` (..., n, 2), the
-    leading shape of ``P`` broadcasting to that of ``h``: ``(x, edge)`` as ``x_right,
-    edge_right`` (or the left ones) of :func:`_chord_from`, the same numbers (the same
-    comparisons, and its arithmetic on the chosen edge only); NaN and -1 where the
-    height misses the part."""
+    leading shape of ``P`` broadcasting to that of ``h``: ``(x, edge)``, the right end on
+    a visible edge (its lower vertex excluded) or the left one on an invisible edge; NaN
+    and -1 where the height misses the part.  With the edge ``lengths`` (n,) also ``w``,
+    the distance along the edge (NaN on a miss)."""
     h = np.asarray(h, dtype=float)
     lead = P.shape[:-2]
     n = P.shape[-2]
@@ -164,11 +150,11 @@ def _chord_end(P: np.ndarray, h: np.ndarray, side: str) -> tuple[np.ndarray, np.
     bx = np.roll(ax, -1, axis=-1)
     dz = zb - za
     # the edge condition as two bounds per edge: an edge of the other kind gets bounds no
-    # height passes (NaN heights pass none, as before)
+    # height passes (NaN heights pass none)
     if side == "right":
         lo = np.where(dz > 0, za, np.inf)
         hi = np.where(dz > 0, zb, -np.inf)
-        mask = (lo[..., :] < h[..., None]) & (h[..., None] <= hi)
+        mask = (lo < h[..., None]) & (h[..., None] <= hi)
     else:
         lo = np.where(dz < 0, zb, np.inf)
         hi = np.where(dz < 0, za, -np.inf)
@@ -181,7 +167,10 @@ def _chord_end(P: np.ndarray, h: np.ndarray, side: str) -> tuple[np.ndarray, np.
     zae, dze, axe, bxe = (v.reshape(-1)[flat] for v in (za, dz, ax, bx))
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (h - zae) / dze
-    return np.where(any_, axe + s * (bxe - axe), np.nan), e
+    x = np.where(any_, axe + s * (bxe - axe), np.nan)
+    if lengths is None:
+        return x, e
+    return x, e, np.where(any_, s * lengths[np.maximum(e, 0)], np.nan)
 
 
 def chord(problem: Problem, theta: float | np.ndarray, h: float | np.ndarray) -> Chord:

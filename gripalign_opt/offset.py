@@ -485,6 +485,16 @@ class _Cache:
         self._filled: np.ndarray | None = None
         self._j0 = self._span = 0
 
+    @staticmethod
+    def _key(ids: np.ndarray, js: np.ndarray) -> np.ndarray:
+        """Sorted-form keys: by id, then lattice offset."""
+        return ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
+
+    @staticmethod
+    def _rows(res) -> np.ndarray:
+        """A compute's result (an array or a tuple of columns) as float rows."""
+        return (res if isinstance(res, np.ndarray) else np.column_stack(res)).astype(float)
+
     def _lookup(self, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pos = np.searchsorted(self.keys, key)
         if not self.keys.size:
@@ -498,7 +508,7 @@ class _Cache:
         """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``."""
         if self._n_ids is not None and ids.size and self._cover(int(js.min()), int(js.max())):
             return self._get_dense(ids, js, compute)
-        key = ids.astype(np.int64) * (1 << 32) + (js.astype(np.int64) + (1 << 31))
+        key = self._key(ids, js)
         pos, hit = self._lookup(key)
         if not hit.all() and self.limit is not None and \
                 self.n + int(np.unique(key[~hit]).size) > self.limit:
@@ -509,8 +519,7 @@ class _Cache:
         if not hit.all():
             new, first = np.unique(key[~hit], return_index=True)
             sel = np.flatnonzero(~hit)[first]
-            res = compute(sel)
-            vals = (res if isinstance(res, np.ndarray) else np.column_stack(res)).astype(float)
+            vals = self._rows(compute(sel))
             m = vals.shape[0]
             while self.n + m > self.store.shape[0]:
                 self.store = np.concatenate([self.store, np.empty_like(self.store)])
@@ -560,9 +569,8 @@ class _Cache:
         if not have.all():
             miss = np.flatnonzero(~have)
             new, first = np.unique(flat[miss], return_index=True)
-            res = compute(miss[first])   # asks other caches, never this one (flat's span)
-            self._vals[new] = (res if isinstance(res, np.ndarray)
-                               else np.column_stack(res)).astype(float)
+            # compute asks other caches, never this one (flat holds this span)
+            self._vals[new] = self._rows(compute(miss[first]))
             self._filled[new] = True
             self.n += new.size
         return self._vals[flat]
@@ -574,7 +582,7 @@ class _Cache:
             return
         cells = np.flatnonzero(self._filled)
         ids, cols = np.divmod(cells, self._span)
-        self.keys = ids * (1 << 32) + (cols + self._j0 + (1 << 31))   # ascending
+        self.keys = self._key(ids, cols + self._j0)   # ascending
         m = cells.size
         self.store = np.empty((max(1024, m), self.n_fields))
         self.store[:m] = self._vals[cells]

@@ -85,10 +85,33 @@ def test_chord_against_brute_force(seed):
         assert not visible_edges(p, t)[0, ch.edge_left[0]]
 
 
-def test_one_chord_end_equals_both_ends_bit_for_bit():
-    """The one-sided chord end (the window engine's and the accessibility checks') gives
-    the numbers of the two-sided chord, heights at vertices, above and below the part
-    included, for rotated vertices shared by all heights and given per height."""
+def _chord_ends_all_edges(P, h, lengths):
+    """Reference: the chord ends with every edge's line evaluated, then the edge picked by
+    the plain conditions (right: rising edge, za < h <= zb; left: falling, zb <= h < za)."""
+    a, b = P, np.roll(P, -1, axis=-2)
+    za, zb = a[..., 1], b[..., 1]
+    hh = h[..., None]
+    dz = zb - za
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (hh - za) / dz
+    x = a[..., 0] + s * (b[..., 0] - a[..., 0])
+    out = {}
+    for side, mask in (("right", (dz > 0) & (za < hh) & (hh <= zb)),
+                       ("left", (dz < 0) & (zb <= hh) & (hh < za))):
+        any_ = mask.any(axis=-1)
+        e = np.where(any_, np.argmax(mask, axis=-1), -1)
+        ee = np.maximum(e, 0)[..., None]
+        out[side] = (np.where(any_, np.take_along_axis(x, ee, -1)[..., 0], np.nan), e,
+                     np.where(any_, np.take_along_axis(s, ee, -1)[..., 0] * lengths[ee[..., 0]],
+                              np.nan))
+    return out
+
+
+def test_one_chord_end_equals_all_edges_bit_for_bit():
+    """The chord end from the chosen edge only (every chord of the package) gives the
+    numbers of evaluating every edge and picking one, heights at vertices, above and below
+    the part and NaN included, for rotated vertices shared by all heights and given per
+    height."""
     from gripalign_opt.geometry import _chord_end, _chord_from
 
     rng = np.random.default_rng(7)
@@ -101,12 +124,13 @@ def test_one_chord_end_equals_both_ends_bit_for_bit():
         h[0] = V[:, 2, 1]                                              # exactly at a vertex
         h[1, :3] = np.nan
         for P in (V[None], np.broadcast_to(V, (9,) + V.shape).copy()):
+            ref = _chord_ends_all_edges(P, h, p.lengths)
             ch = _chord_from(p, P, h)
-            for side, x0, e0 in (("right", ch.x_right, ch.edge_right),
-                                 ("left", ch.x_left, ch.edge_left)):
+            for side, got in (("right", (ch.x_right, ch.edge_right, ch.w_right)),
+                              ("left", (ch.x_left, ch.edge_left, ch.w_left))):
                 x, e = _chord_end(P, h, side)
-                assert np.array_equal(e, e0)
-                assert np.array_equal(x, x0, equal_nan=True)
+                for a, b in zip((x, e, *got), ref[side][:2] + ref[side]):
+                    assert np.array_equal(a, b, equal_nan=True)
 
 
 def test_chord_misses_above_the_part():
