@@ -16,12 +16,13 @@ import numpy as np
 from .accessibility import _rate, gap
 from .design import ROLES, Design
 from .errors import GripAlignError
-from .geometry import _chord_end, chord, rotated_vertices, theta_T_many, vertex_functions
+from .geometry import (_chord_end, _right_chords, chord, rotated_vertices, theta_T_many,
+                       vertex_functions)
 from .offset import (DEFAULT_RESOLUTION_DEG, OffsetOutcome, offset_response, offset_window,
                      theta_grid, window_batch)  # noqa: F401  (window_batch: kept importable here)
 from .problem import Problem
-from .toppling import pushing_slack, theta_E_many, toppling_slacks_grid
-from .wedge import wedge_slacks_grid
+from .toppling import _toppling_slacks_on, pushing_slack, theta_E_many
+from .wedge import _slacks as _wedge_slacks
 
 #: Name of condition (15w): no sticking equilibrium of A, A', P (formulations/toppling_conditions.md)
 WEDGE = "wedged jam (15w)"
@@ -143,6 +144,9 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     T = theta.size
     chunk = max(1, int(400_000 // T))
     acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp")}
+    # the chord under A depends on its height alone: once per distinct height
+    e_u, x_u = _right_chords(problem, theta, np.unique(dA))
+    at_u = np.unique(dA, return_inverse=True)[1].reshape(-1)
     Vn = vertex_functions(problem, theta)[:, -1]
 
     def worst(key: str, v: np.ndarray, rows: np.ndarray) -> None:
@@ -152,7 +156,8 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
 
     for a in range(0, N, chunk):
         rows = np.arange(a, min(N, a + chunk))
-        tr = toppling_slacks_grid(problem, theta, dA[rows], dAp[rows], friction)
+        tr = _toppling_slacks_on(problem, theta, dA[rows], dAp[rows], friction,
+                                 e_u[at_u[rows]])
         tr["sAp"] = Vn[None, :] - dAp[rows, None]
         for key in ("s15", "s16", "sAp"):
             worst(key, tr[key], rows)
@@ -168,7 +173,9 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
         todo = np.flatnonzero(ok)
     for a in range(0, todo.size, chunk):
         rows = todo[a:a + chunk]
-        worst("s15w", wedge_slacks_grid(problem, theta, dA[rows], dAp[rows], friction), rows)
+        ch = (e_u[at_u[rows]], x_u[at_u[rows]])
+        worst("s15w", _wedge_slacks(problem, theta, dA[rows], dAp[rows], friction, None, ch),
+              rows)
     out[WEDGE] = acc["s15w"]
     out["_theta_T"] = (tT, None)
     out["_theta_E"] = (tE, None)

@@ -187,8 +187,8 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     """The rolling-bound lines of :class:`RollingTable` in one pass over the pieces.
 
     The numbers of ``_rolling_pieces`` at d_A' = 0 (``root0``, ``kind0``) and 1
-    (``root1``, ``kind1``) arranged as the table stores them, shape (T, E, M*P) with
-    E = ``edges``: ``lo0 = root0`` and ``lo1 = root1 - root0`` on _LOWER lines (``-inf``
+    (``root1``, ``kind1``) arranged as the table stores them, shape (T, E, P*M) (piece
+    outer, friction inner) with E = ``edges``: ``lo0 = root0`` and ``lo1 = root1 - root0`` on _LOWER lines (``-inf``
     and 0 elsewhere), ``hi0``, ``hi1`` likewise on _UPPER lines, ``bad`` (T, E) where some
     piece is _BAD at d_A' = 0, ``same`` (T,) where every kind is the same at both
     heights and ``upper``: whether there is any _UPPER line.  Bit for bit those of two ``_rolling_pieces`` calls (tests/test_judge.py),
@@ -206,13 +206,16 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     X, Z = V[..., 0][..., None], V[..., 1][..., None]                  # (T, E, 1)
     xi = (th[:, None] + problem.psi[None, edges])[..., None]
     vis = np.sin(xi) > 1e-12
-    alpha_t = np.arctan(mu_t)[None, None, :]                           # (1, 1, M)
+    # the toppling force's direction depends on mu_t alone: its cos and sin once per value
+    u_t, of_t = np.unique(mu_t, return_inverse=True)
+    of_t = of_t.reshape(-1)
+    alpha_t = np.arctan(u_t)[None, None, :]                            # (1, 1, U)
     T, E, M = th.size, edges.size, fr.shape[0]
     P = 6
-    lo0 = np.empty((T, E, M, P))
-    lo1 = np.empty((T, E, M, P))
-    hi0 = np.empty((T, E, M, P))
-    hi1 = np.empty((T, E, M, P))
+    lo0 = np.empty((T, E, P, M))
+    lo1 = np.empty((T, E, P, M))
+    hi0 = np.empty((T, E, P, M))
+    hi1 = np.empty((T, E, P, M))
     bad = np.zeros((T, E), dtype=bool)
     same = np.ones(T, dtype=bool)
     upper = False
@@ -237,8 +240,8 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         cot = np.cos(xi) / np.sin(xi)
         for sg in (1.0, -1.0):
-            g = xi + np.pi / 2 + sg * alpha_t                          # (T, E, M)
-            fx, fz = np.cos(g), np.sin(g)
+            g = xi + np.pi / 2 + sg * alpha_t                          # (T, E, U)
+            fx, fz = np.take(np.cos(g), of_t, -1), np.take(np.sin(g), of_t, -1)
             tau0 = (X - Z * cot) * fz
             k = fz * cot - fx
             for (c2a, c3a), (c2b, c3b), dep in (((Wa0, Wp), (Wa1, Wp), True),
@@ -268,13 +271,13 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
                 isbad = ~(L0 | U0) if ok0 is None else ~(L0 | U0 | ok0)
                 bad |= isbad.any(axis=-1)
                 c1 = root1 - root0
-                lo0[..., p] = np.where(L0, root0, -_INF)
-                lo1[..., p] = np.where(L0, c1, 0.0)
-                hi0[..., p] = np.where(U0, root0, _INF)
+                lo0[:, :, p] = np.where(L0, root0, -_INF)
+                lo1[:, :, p] = np.where(L0, c1, 0.0)
+                hi0[:, :, p] = np.where(U0, root0, _INF)
                 upper = upper or bool(U0.any())
-                hi1[..., p] = np.where(U0, c1, 0.0)
+                hi1[:, :, p] = np.where(U0, c1, 0.0)
                 p += 1
-    K = M * P
+    K = P * M
     return (lo0.reshape(T, E, K), lo1.reshape(T, E, K), hi0.reshape(T, E, K),
             hi1.reshape(T, E, K), bad, same, upper)
 
@@ -297,31 +300,44 @@ class RollingTable:
         # the pieces are evaluated on the others only
         sub = np.flatnonzero(np.any(np.sin(tt[:, None] + problem.psi[None, :]) > 1e-12, axis=0))
         lo0, lo1, hi0, hi1, bad, same, self._upper = _rolling_lines(problem, tt, friction, sub)
-        T, Es, K = lo0.shape
-        E = problem.n
-        # (T, E, M*P): friction and pieces flattened
-        if Es == E:
-            self.lo0, self.lo1, self.hi0, self.hi1, self.bad = lo0, lo1, hi0, hi1, bad
-        else:
-            self.lo0 = np.full((T, E, K), -_INF)
-            self.lo1 = np.zeros((T, E, K))
-            self.hi0 = np.full((T, E, K), _INF)
-            self.hi1 = np.zeros((T, E, K))
-            self.bad = np.ones((T, E), dtype=bool)
-            self.lo0[:, sub], self.lo1[:, sub] = lo0, lo1
-            self.hi0[:, sub], self.hi1[:, sub] = hi0, hi1
-            self.bad[:, sub] = bad
+        # (T, Es, P*M): pieces and friction flattened, on the edges ``sub`` only; the
+        # padded table on every edge (:attr:`full`) is built on first use
+        self._sub, self._lines, self._full = sub, (lo0, lo1, hi0, hi1), None
+        self.bad = np.ones((tt.size, problem.n), dtype=bool)
+        self.bad[:, sub] = bad
         self.bad |= _poles_in_box(problem, tt, friction[:, 0], friction[:, 1])[:, None]
         # Keep only lines that can be on the envelope for d_A' in [0, h_max]; queries
         # outside that range use all lines.  The pruned envelopes pay off for queries at
         # many distinct d_A' (the window engine) and are built on first use.
         self.h_max = 2.0 * float(np.ptp(problem.vertices[:, 1])) + 10.0
-        self.full = (self.lo0, self.lo1, self.hi0, self.hi1)
         self._env: tuple[_Ragged, _Ragged] | None = None
         idx = np.full(theta.size, -1)
         idx[~self.direct] = np.arange(tt.size)
         self.direct[~self.direct] = ~same  # kinds that change with d_A': evaluate directly
         self.idx = idx
+
+    @property
+    def full(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(lo0, lo1, hi0, hi1), shape (T, n, K): the lines ``c0 + c1 d_A'`` on every edge,
+        padded with ``-inf`` (``+inf``) lines of slope 0 on edges never visible on the grid."""
+        if self._full is None:
+            sub, lines = self._sub, self._lines
+            T, _, K = lines[0].shape
+            if sub.size == self.problem.n:
+                self._full = lines
+            else:
+                full = []
+                for c, pad in zip(lines, (-_INF, 0.0, _INF, 0.0)):
+                    f = np.full((T, self.problem.n, K), pad)
+                    f[:, sub] = c
+                    full.append(f)
+                self._full = tuple(full)
+        return self._full
+
+    lo0 = property(lambda self: self.full[0])
+    lo1 = property(lambda self: self.full[1])
+    hi0 = property(lambda self: self.full[2])
+    hi1 = property(lambda self: self.full[3])
 
     @property
     def lo(self) -> "_Ragged":
@@ -345,12 +361,17 @@ class RollingTable:
         columns.  The max (min) of a set of lines is unchanged by dropping ``-inf``
         (``+inf``) padding, so the numbers are the same."""
         if getattr(self, "_cmp", None) is None:
-            l0, l1, h0, h1 = self.full
-            T, E, K = l0.shape
+            l0, l1, h0, h1 = self._lines          # on the edges ``sub``: the rest are bad
+            sub = self._sub
+            T, Es, K = l0.shape
+            E = self.problem.n
             rows = np.flatnonzero(~self.bad.reshape(-1))
+            at = np.full(E, -1)
+            at[sub] = np.arange(sub.size)
+            rows_sub = rows // E * Es + at[rows % E]
 
             def cut(c0, c1, sel, pad):
-                c0, c1 = c0.reshape(T * E, K)[sel], c1.reshape(T * E, K)[sel]
+                c0, c1 = c0.reshape(T * Es, K)[sel], c1.reshape(T * Es, K)[sel]
                 padded = c0 == pad
                 n = max(1, K - int(padded.sum(-1).min())) if c0.size else 1
                 if 2 * n > K:  # little padding: moving the lines would cost more than it saves
@@ -362,9 +383,13 @@ class RollingTable:
                 order = np.argsort(padded, axis=1, kind="stable")[:, :n]
                 return np.take_along_axis(c0, order, 1), np.take_along_axis(c1, order, 1)
 
-            L0, L1 = cut(l0, l1, rows, -_INF)
+            L0, L1 = cut(l0, l1, rows_sub, -_INF)
             if self._upper:
-                H0, H1 = cut(h0, h1, np.arange(T * E), _INF)
+                H0s, H1s = cut(h0, h1, np.arange(T * Es), _INF)
+                n = H0s.shape[1]
+                H0, H1 = np.full((T, E, n), _INF), np.zeros((T, E, n))
+                H0[:, sub], H1[:, sub] = H0s.reshape(T, Es, n), H1s.reshape(T, Es, n)
+                H0, H1 = H0.reshape(T * E, n), H1.reshape(T * E, n)
             else:  # no upper-bound line anywhere (the ordinary configuration)
                 H0, H1 = np.full((T * E, 1), _INF), np.zeros((T * E, 1))
             self._cmp = (rows, L0, L1, H0, H1)
@@ -381,31 +406,25 @@ class RollingTable:
         """
         N, T = edge.shape
         u, inv = np.unique(d_A_prime, return_inverse=True)
-        inv = inv.reshape(-1)
-        lo = np.empty((N, T))
-        hi = np.empty((N, T))
-        cols = np.arange(T)
-        E = self.full[0].shape[1]
+        U, E = u.size, self.problem.n
         ind = ~self.direct
         j = self.idx[ind]
         rows_lo, L0, L1, H0, H1 = self._compact()
-        for g, d in enumerate(u):
-            rows = np.flatnonzero(inv == g)
-            e = edge[rows]
-            LO = np.full((T, E), np.nan)
-            HI = np.full((T, E), np.nan)
-            if np.any(ind):
-                lo_all = np.full(self.bad.size, _INF)
-                lo_all[rows_lo] = (L0 + L1 * d).max(-1)
-                LO[ind] = lo_all.reshape(self.bad.shape)[j]
-                HI[ind] = (H0 + H1 * d).min(-1).reshape(self.bad.shape)[j]
-            if np.any(self.direct):
+        LO = np.full((U, T, E), np.nan)     # each distinct d_A' on every angle and edge
+        HI = np.full((U, T, E), np.nan)
+        if np.any(ind):
+            shape = (U,) + self.bad.shape
+            lo_all = np.full((U, self.bad.size), _INF)
+            lo_all[:, rows_lo] = np.stack([(L0 + L1 * d).max(-1) for d in u])
+            LO[:, ind] = lo_all.reshape(shape)[:, j]
+            HI[:, ind] = np.stack([(H0 + H1 * d).min(-1) for d in u]).reshape(shape)[:, j]
+        if np.any(self.direct):
+            for g, d in enumerate(u):
                 rb = rolling_bounds(self.problem, self.theta[self.direct], np.full(
                     int(self.direct.sum()), d), self.fr)
-                LO[self.direct], HI[self.direct] = rb.lo, rb.hi
-            lo[rows] = LO[cols[None, :], e]
-            hi[rows] = HI[cols[None, :], e]
-        return lo, hi
+                LO[g, self.direct], HI[g, self.direct] = rb.lo, rb.hi
+        flat = (inv.reshape(-1, 1) * T + np.arange(T)[None, :]) * E + edge
+        return LO.reshape(-1)[flat], HI.reshape(-1)[flat]
 
     def bounds(self, it: np.ndarray, edge: np.ndarray, d_A_prime: np.ndarray, *,
                prune: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -684,13 +703,14 @@ _E_GRIDS: dict = {}
 def _theta_E_grid(problem: Problem, fr: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The scan grid of :func:`theta_E_many` and the coefficients on it, kept per problem
-    object and friction values (they depend on nothing else)."""
+    object and friction values (they depend on nothing else): (G,), (M, G), (M, G), the
+    angles last so that the scan runs along contiguous memory."""
     key = (id(problem), fr.shape, fr.tobytes())
     hit = _E_GRIDS.get(key)
     if hit is not None and hit[0] is problem:
         return hit[1]
     grid = np.linspace(0.0, problem.theta_l * (1 - 1e-9), _E_GRID)
-    val = (grid, *_theta_E_coefficients(problem, grid, fr))
+    val = (grid, *(np.ascontiguousarray(c.T) for c in _theta_E_coefficients(problem, grid, fr)))
     if len(_E_GRIDS) > 32:
         _E_GRIDS.clear()
     _E_GRIDS[key] = (problem, val)
@@ -712,17 +732,17 @@ def theta_E_many(problem: Problem, d_A_prime: np.ndarray, friction: np.ndarray |
     out = np.full(U, problem.theta_l, dtype=float)
     if U == 0:
         return out
-    grid, g0, g1 = _theta_E_grid(problem, fr)                        # (G,), (G, M)
+    grid, g0, g1 = _theta_E_grid(problem, fr)                        # (G,), (M, G)
     G = grid.size
     first = np.empty((U, M), dtype=np.int64)
     zero0 = np.empty(U, dtype=bool)
     step = max(1, 2_000_000 // (G * M))
     for a in range(0, U, step):
         b = min(U, a + step)
-        sg = np.sign(g0[None] + d[a:b, None, None] * g1[None])    # (u, G, M)
-        zero0[a:b] = np.any(sg[:, 0] == 0, axis=1)
-        flips = sg != sg[:, :1]
-        first[a:b] = np.where(flips.any(axis=1), np.argmax(flips, axis=1), G)
+        sg = np.sign(g0[None] + d[a:b, None, None] * g1[None])    # (u, M, G)
+        zero0[a:b] = np.any(sg[:, :, 0] == 0, axis=1)
+        flips = sg != sg[:, :, :1]
+        first[a:b] = np.where(flips.any(axis=2), np.argmax(flips, axis=2), G)
     k = first.min(axis=1)                                        # (U,)
     cand_u, cand_m = np.nonzero((first == k[:, None]) & (k[:, None] < G))
     if cand_u.size:
@@ -813,29 +833,31 @@ def _toppling_slacks_on(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     has the chords already need not compute them twice)."""
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     N, T = d_A.size, theta.size
-    it = np.tile(np.arange(T), N)
-    h = np.repeat(d_A, T)
-    hp = np.repeat(d_A_prime, T)
-    e = np.asarray(edge).reshape(-1)
+    e = np.asarray(edge).reshape(N, T)
     tab = _cached_table(problem, theta, fr,
                         build=N >= _TABLE_MIN_PAIRS if table is None else table)
-    if tab is None:  # a few pairs: building the table would cost more than it saves
-        rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=np.maximum(e, 0))
-        lo, hi = rb.lo[:, 0], rb.hi[:, 0]
-    elif (table is True and prune is not False) or tab._env is not None:
-        # the window engine on many pairs: per query, on the pruned envelopes (a few
-        # lines each; building them costs about a second)
-        lo, hi = tab.bounds(it, np.maximum(e, 0), hp)
-    elif np.unique(d_A_prime).size * problem.n <= N:
+    if tab is not None and tab._env is None and not (table is True and prune is not False) \
+            and np.unique(d_A_prime).size * problem.n <= N:
         # few distinct d_A' serve many pairs (the sampler, the judge): evaluate each once
         # on every angle and edge, without building the envelopes
-        lo, hi = tab.bounds_grouped(np.maximum(e, 0).reshape(N, T), d_A_prime)
-        lo, hi = lo.reshape(-1), hi.reshape(-1)
+        lo, hi = tab.bounds_grouped(np.maximum(e, 0), d_A_prime)
     else:
-        lo, hi = tab.bounds(it, np.maximum(e, 0), hp, prune=False)
+        it = np.tile(np.arange(T), N)
+        hp = np.repeat(d_A_prime, T)
+        ee = np.maximum(e, 0).reshape(-1)
+        if tab is None:  # a few pairs: building the table would cost more than it saves
+            rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=ee)
+            lo, hi = rb.lo[:, 0], rb.hi[:, 0]
+        else:
+            # the window engine on many pairs: per query, on the pruned envelopes (a few
+            # lines each; building them costs about a second) once asked for or built
+            prune_q = (table is True and prune is not False) or tab._env is not None
+            lo, hi = tab.bounds(it, ee, hp, prune=prune_q)
+        lo, hi = lo.reshape(N, T), hi.reshape(N, T)
+    h = d_A[:, None]
     s15 = np.where(e >= 0, np.minimum(h - lo, hi - h), -_INF)
-    s16 = vertex_functions(problem, theta).max(axis=1)[it] - h
-    return {"edge": e.reshape(N, T), "s15": s15.reshape(N, T), "s16": s16.reshape(N, T)}
+    s16 = vertex_functions(problem, theta).max(axis=1)[None, :] - h
+    return {"edge": e, "s15": s15, "s16": s16}
 
 
 def pushing_slack(problem: Problem, d_A_prime: float | np.ndarray,

@@ -61,9 +61,16 @@ def _columns(qA, nA, qAp, nAp, mu_s, mu_t, L):
 
 
 def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
-    """(F_lo, F_hi) of the push ``cols[2].x lam_2 + cols[3].x lam_3`` over G lam = b."""
-    c = [0.0, 0.0, cols[2][0], cols[3][0], 0.0, 0.0]
+    """(F_lo, F_hi) of the push ``cols[2].x lam_2 + cols[3].x lam_3`` over G lam = b.
+
+    Only the A' generators (columns 2 and 3) push, so each basis' push and each circuit's
+    push is written with those terms alone: the terms of the other columns are exact zeros
+    on finite states, and the sums keep their order, so the numbers are those of the sum
+    over all six columns.
+    """
+    c2, c3 = cols[2][0], cols[3][0]
     D = [_det3(cols[i], cols[j], cols[k]) for i, j, k in _TRIPLES]
+    aD = [np.abs(d) for d in D]
     # Cramer's numerators: each is det(b, g_m, g_n) for a pair m < n, up to sign, so 15
     # determinants serve all 20 bases
     Eb = {(m, n): _det3(b, cols[m], cols[n]) for m, n in combinations(range(6), 2)}
@@ -72,32 +79,49 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
     hi = np.full(shape, -np.inf)
     norm = [np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) for g in cols]
     with np.errstate(divide="ignore", invalid="ignore"):
-        for (i, j, k), d in zip(_TRIPLES, D):
+        for (i, j, k), d, ad in zip(_TRIPLES, D, aD):
             # a basis is singular when its determinant vanishes against its columns' size
-            ok = np.abs(d) > 1e-12 * (norm[i] * norm[j] * norm[k])
-            li = Eb[j, k] / d
-            lj = -Eb[i, k] / d
-            lk = Eb[i, j] / d
-            big = np.maximum(1.0, np.maximum(np.abs(li), np.maximum(np.abs(lj), np.abs(lk))))
-            ok = ok & (li >= -1e-10 * big) & (lj >= -1e-10 * big) & (lk >= -1e-10 * big)
-            F = c[i] * li + c[j] * lj + c[k] * lk
-            lo = np.where(ok, np.minimum(lo, F), lo)
-            hi = np.where(ok, np.maximum(hi, F), hi)
+            ok = ad > 1e-12 * (norm[i] * norm[j] * norm[k])
+            lam = (Eb[j, k] / d, -Eb[i, k] / d, Eb[i, j] / d)
+            tol = -1e-10 * np.maximum(1.0, np.maximum(np.abs(lam[0]), np.maximum(
+                np.abs(lam[1]), np.abs(lam[2]))))
+            ok &= np.minimum(lam[0], np.minimum(lam[1], lam[2])) >= tol
+            F = None
+            for m, l_ in zip((i, j, k), lam):
+                if m in (2, 3):
+                    t = (c2 if m == 2 else c3) * l_
+                    F = t if F is None else F + t
+            F = 0.0 if F is None else F
+            np.minimum(lo, F, out=lo, where=ok)
+            np.maximum(hi, F, out=hi, where=ok)
         feasible = hi >= lo
-        # rays of the recession cone: circuits of four columns, signed minors as weights
+        # rays of the recession cone: circuits of four columns, signed minors
+        # mu_r = (-1)^r D[q without q_r] as weights; a circuit without a pushing column
+        # has no push
+        up = np.zeros(shape, dtype=bool)
+        down = np.zeros(shape, dtype=bool)
         for q in _QUADS:
-            mu = [(-1.0) ** r * D[_TIDX[tuple(m for m in q if m != q[r])]] for r in range(4)]
-            big = np.maximum(np.maximum(np.abs(mu[0]), np.abs(mu[1])),
-                             np.maximum(np.abs(mu[2]), np.abs(mu[3])))
-            pos = big > 1e-12
-            neg = pos.copy()
-            for m_ in mu:
-                pos = pos & (m_ >= -1e-10 * big)
-                neg = neg & (m_ <= 1e-10 * big)
-            sgn = np.where(pos, 1.0, np.where(neg, -1.0, 0.0))
-            push = sgn * sum(c[m] * mu[r] for r, m in enumerate(q)) / np.where(big > 0, big, 1.0)
-            hi = np.where(feasible & (push > 1e-10), np.inf, hi)
-            lo = np.where(feasible & (push < -1e-10), -np.inf, lo)
+            if 2 not in q and 3 not in q:
+                continue
+            t_ = [_TIDX[tuple(m for m in q if m != q[r])] for r in range(4)]
+            mu = [-D[t] if r % 2 else D[t] for r, t in enumerate(t_)]
+            big = np.maximum(np.maximum(aD[t_[0]], aD[t_[1]]), np.maximum(aD[t_[2]], aD[t_[3]]))
+            tol = 1e-10 * big
+            some = big > 1e-12
+            # a circuit's weights all >= -tol (pos) or all <= tol (neg): a ray, signed
+            pos = some & (np.minimum(np.minimum(mu[0], mu[1]), np.minimum(mu[2], mu[3])) >= -tol)
+            neg = some & (np.maximum(np.maximum(mu[0], mu[1]), np.maximum(mu[2], mu[3])) <= tol)
+            S = None
+            for r, m in enumerate(q):
+                if m in (2, 3):
+                    t = (c2 if m == 2 else c3) * mu[r]
+                    S = t if S is None else S + t
+            # the push along the ray, sgn * S / big with sgn = +1 (pos), -1 (neg), else 0
+            push = S / np.where(big > 0, big, 1.0)
+            up |= (pos & (push > 1e-10)) | (~pos & neg & (push < -1e-10))
+            down |= (pos & (push < -1e-10)) | (~pos & neg & (push > 1e-10))
+        hi = np.where(feasible & up, np.inf, hi)
+        lo = np.where(feasible & down, -np.inf, lo)
     return lo, hi
 
 
@@ -216,11 +240,17 @@ def wedge_push_range(problem: Problem, theta: float | np.ndarray, d_A: np.ndarra
         ``F_lo > F_hi`` (``inf``, ``-inf``) when no static equilibrium exists or A misses
         the part; ``F_hi = inf`` when a wedge holds against any squeeze.
     """
-    th = _theta(theta)
     dA = np.atleast_1d(np.asarray(d_A, dtype=float)).reshape(-1)
     dAp = np.broadcast_to(np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1),
                           dA.shape)
-    e, cols, b = _grid_columns(problem, th, dA, dAp, mu_s, mu_t)
+    return _push_range(problem, _theta(theta), dA, dAp, mu_s, mu_t)
+
+
+def _push_range(problem: Problem, th: np.ndarray, dA: np.ndarray, dAp: np.ndarray,
+                mu_s: float, mu_t: float, chords=None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`wedge_push_range` on (N,) heights; ``chords``: A's (edge, x) (N, T) when the
+    caller has them."""
+    e, cols, b = _grid_columns(problem, th, dA, dAp, mu_s, mu_t, chords)
     lo, hi = _range_from_columns(cols, b)
     miss = e < 0
     return np.where(miss, np.inf, lo), np.where(miss, -np.inf, hi)
@@ -238,8 +268,13 @@ def wedge_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     misses the part (conditions (15)-(16) judge that).  Evaluated in blocks of bounded
     memory; each entry depends on its own pair and angle only.
     """
+    return _slacks(problem, _theta(theta), d_A, d_A_prime, friction, push_weights)
+
+
+def _slacks(problem: Problem, th: np.ndarray, d_A, d_A_prime, friction, push_weights,
+            chords: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """:func:`wedge_slacks_grid`; ``chords``: A's (edge, x) (N, T) when the caller has them."""
     F = problem.jaw_force_weights if push_weights is None else float(push_weights)
-    th = _theta(theta)
     dA = np.asarray(d_A, dtype=float).reshape(-1)
     dAp = np.asarray(d_A_prime, dtype=float).reshape(-1)
     N, T = dA.size, th.size
@@ -248,7 +283,8 @@ def wedge_slacks_grid(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     for ms, mt in wedge_friction(problem, friction):
         for a in range(0, N, step):
             b = min(N, a + step)
-            lo, hi = wedge_push_range(problem, th, dA[a:b], dAp[a:b], ms, mt)
+            ch = None if chords is None else (chords[0][a:b], chords[1][a:b])
+            lo, hi = _push_range(problem, th, dA[a:b], dAp[a:b], ms, mt, ch)
             with np.errstate(invalid="ignore"):
                 s = np.maximum(lo - F, F - hi)
             out[a:b] = np.minimum(out[a:b], s)

@@ -197,6 +197,30 @@ def test_bounded_chord_cache_gives_the_same_windows(monkeypatch):
     assert np.array_equal(full[1], [d.certificate.offset_window_mm[1] for d in designs])
 
 
+def test_grouped_bounds_with_upper_lines_equal_the_padded_table():
+    """Past theta_C some rolling bounds are upper bounds, and some edges are never visible:
+    the grouped evaluation (on the visible edges' lines) equals the padded table's."""
+    n_upper = 0
+    for seed in (20, 64):
+        rng = np.random.default_rng(seed)
+        p = random_problem(rng)
+        th = np.linspace(0.0, min(0.99 * p.theta_l, p.theta_C + 0.3), 90)
+        tab = RollingTable(p, th, p.friction.grid())
+        assert tab._sub.size < p.n          # padding on the edges never visible
+        n_upper += tab._upper
+        N = 40
+        dA = np.random.default_rng(seed + 1).uniform(0.5, p.vertices[:, 1].max(), N)
+        dAp = np.repeat(np.random.default_rng(seed + 2).uniform(0.2, 8.0, 4), 10)
+        e = np.maximum(chord_grid(p, th, np.broadcast_to(dA[:, None], (N, th.size))).edge_right, 0)
+        lo, hi = tab.bounds_grouped(e, dAp)
+        lo2, hi2 = tab.bounds(np.tile(np.arange(th.size), N), e.reshape(-1),
+                              np.repeat(dAp, th.size), prune=False)
+        assert np.array_equal(lo.ravel(), lo2, equal_nan=True)
+        assert np.array_equal(hi.ravel(), hi2, equal_nan=True)
+        assert np.isfinite(hi).any()        # some upper bound is finite: the lines were used
+    assert n_upper == 2
+
+
 def _two_call_table(p, theta, fr):
     """The rolling table as it was built before the one-pass builder: ``_rolling_pieces``
     at d_A' = 0 and 1, lines ``r0 + d (r1 - r0)`` masked by the kinds at 0."""
@@ -213,9 +237,10 @@ def _two_call_table(p, theta, fr):
     hi0, hi1 = np.full(shape, np.inf), np.zeros(shape)
     bad = np.ones((T, p.n), dtype=bool)
     with np.errstate(invalid="ignore"):
-        c0 = np.moveaxis(r0, 1, 2).reshape(T, Es, M * P)
-        c1 = np.moveaxis(r1 - r0, 1, 2).reshape(T, Es, M * P)
-        kind = np.moveaxis(k0, 1, 2).reshape(T, Es, M * P)
+        # (T, M, Es, P) -> (T, Es, P, M): the table's order, piece outer, friction inner
+        c0 = r0.transpose(0, 2, 3, 1).reshape(T, Es, P * M)
+        c1 = (r1 - r0).transpose(0, 2, 3, 1).reshape(T, Es, P * M)
+        kind = k0.transpose(0, 2, 3, 1).reshape(T, Es, P * M)
         lo0[:, sub] = np.where(kind == _LOWER, c0, -np.inf)
         lo1[:, sub] = np.where(kind == _LOWER, c1, 0.0)
         hi0[:, sub] = np.where(kind == _UPPER, c0, np.inf)
