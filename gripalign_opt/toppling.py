@@ -273,9 +273,13 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
                 c1 = root1 - root0
                 lo0[:, :, p] = np.where(L0, root0, -_INF)
                 lo1[:, :, p] = np.where(L0, c1, 0.0)
-                hi0[:, :, p] = np.where(U0, root0, _INF)
-                upper = upper or bool(U0.any())
-                hi1[:, :, p] = np.where(U0, c1, 0.0)
+                if U0.any():
+                    upper = True
+                    hi0[:, :, p] = np.where(U0, root0, _INF)
+                    hi1[:, :, p] = np.where(U0, c1, 0.0)
+                else:  # no upper bound (the ordinary configuration): np.where is slow
+                    hi0[:, :, p] = _INF
+                    hi1[:, :, p] = 0.0
                 p += 1
     K = P * M
     return (lo0.reshape(T, E, K), lo1.reshape(T, E, K), hi0.reshape(T, E, K),
@@ -686,11 +690,15 @@ def _det_coefficients(problem: Problem, th: np.ndarray, mu_s: np.ndarray, mu_t: 
                       ) -> tuple[np.ndarray, np.ndarray]:
     """(c0, c1) of :func:`_theta_E_coefficients` for broadcasting angles and friction."""
     phi = problem.omega + th
-    alpha_t = np.arctan(mu_t)
     alpha_s = np.arctan(mu_s)
     sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
-    beta = phi - np.pi / 2 + sigma * alpha_t
+    grid = np.ndim(mu_t) == 1 and np.shape(th)[-1:] == (1,)
+    # on a grid of angles x friction values, cos and sin once per value of mu_t
+    u, of_t = np.unique(mu_t, return_inverse=True) if grid else (mu_t, None)
+    beta = phi - np.pi / 2 + sigma * np.arctan(u)
     cb, sb = np.cos(beta), np.sin(beta)
+    if grid:
+        cb, sb = np.take(cb, of_t.reshape(-1), -1), np.take(sb, of_t.reshape(-1), -1)
     t = problem.rho * np.cos(problem.eta + th)
     c0 = t * (cb * np.cos(alpha_s) + sb * np.sin(alpha_s))
     c1 = -np.sin(alpha_s) * (np.cos(phi) / np.sin(phi) * sb - cb)

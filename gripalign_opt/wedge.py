@@ -46,6 +46,39 @@ def _det3(x, y, z) -> np.ndarray:
             + z[0] * (x[1] * y[2] - y[1] * x[2]))
 
 
+def _minors(cols, b) -> tuple[list, dict]:
+    """The 20 minors ``det[g_i, g_j, g_k]`` (in ``_TRIPLES`` order) and the 15
+    ``det[b, g_m, g_n]`` of Cramer's rule, for the generators of :func:`_columns` (P's are
+    ``(-+mu_s, 1, 0)``) and ``b = (0, 1, t)``.
+
+    :func:`_det3` written out for those entries, the products by their 0 and 1 left out:
+    with ``z = (z_x, 1, 0)``, ``det[x, y, z] = (y_x x_t - x_x y_t) + z_x (x_z y_t - y_z x_t)``,
+    and with both P generators ``det[x, g_P+, g_P-] = -2 (mu_s x_t)``.  The other terms are
+    evaluated in :func:`_det3`'s order, so on finite states the numbers are its numbers
+    (up to the sign of a zero).
+    """
+    ms = cols[5][0]                                      # g_P- = (mu_s, 1, 0)
+    pq = {}
+    for i, j in combinations(range(4), 2):              # shared by det[g_i, g_j, g_P+-]
+        x, y = cols[i], cols[j]
+        pq[i, j] = (y[0] * x[2] - x[0] * y[2], x[1] * y[2] - y[1] * x[2])
+    D = []
+    for i, j, k in _TRIPLES:
+        if k < 4:
+            D.append(_det3(cols[i], cols[j], cols[k]))
+        elif j < 4:
+            q, m = pq[i, j]
+            D.append(q + cols[k][0] * m)
+        else:
+            D.append(-2.0 * (ms * cols[i][2]))
+    t = b[2]
+    Eb = {}
+    for m, n in combinations(range(6), 2):
+        y, z = cols[m], cols[n]
+        Eb[m, n] = z[0] * (y[2] - y[1] * t) - y[0] * (z[2] - z[1] * t)
+    return D, Eb
+
+
 def _columns(qA, nA, qAp, nAp, mu_s, mu_t, L):
     """The six generators (A +, A -, A' +, A' -, P +, P -) as (x, z, torque / L) triples."""
     cols = []
@@ -69,11 +102,10 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
     over all six columns.
     """
     c2, c3 = cols[2][0], cols[3][0]
-    D = [_det3(cols[i], cols[j], cols[k]) for i, j, k in _TRIPLES]
-    aD = [np.abs(d) for d in D]
     # Cramer's numerators: each is det(b, g_m, g_n) for a pair m < n, up to sign, so 15
     # determinants serve all 20 bases
-    Eb = {(m, n): _det3(b, cols[m], cols[n]) for m, n in combinations(range(6), 2)}
+    D, Eb = _minors(cols, b)
+    aD = [np.abs(d) for d in D]
     shape = np.broadcast(*[np.asarray(v) for col in cols for v in col], *b).shape
     lo = np.full(shape, np.inf)
     hi = np.full(shape, -np.inf)
@@ -118,8 +150,9 @@ def _range_from_columns(cols, b) -> tuple[np.ndarray, np.ndarray]:
                     S = t if S is None else S + t
             # the push along the ray, sgn * S / big with sgn = +1 (pos), -1 (neg), else 0
             push = S / np.where(big > 0, big, 1.0)
-            up |= (pos & (push > 1e-10)) | (~pos & neg & (push < -1e-10))
-            down |= (pos & (push < -1e-10)) | (~pos & neg & (push > 1e-10))
+            # (pos and neg exclude each other: some |mu_r| = big > tol)
+            up |= (pos & (push > 1e-10)) | (neg & (push < -1e-10))
+            down |= (pos & (push < -1e-10)) | (neg & (push > 1e-10))
         hi = np.where(feasible & up, np.inf, hi)
         lo = np.where(feasible & down, -np.inf, lo)
     return lo, hi
