@@ -188,13 +188,14 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
 
     The numbers of ``_rolling_pieces`` at d_A' = 0 (``root0``, ``kind0``) and 1
     (``root1``, ``kind1``) arranged as the table stores them, shape (T, E, P*M) (piece
-    outer, friction inner) with E = ``edges``: ``lo0 = root0`` and ``lo1 = root1 - root0`` on _LOWER lines (``-inf``
-    and 0 elsewhere), ``hi0``, ``hi1`` likewise on _UPPER lines, ``bad`` (T, E) where some
-    piece is _BAD at d_A' = 0, ``same`` (T,) where every kind is the same at both
-    heights and ``upper``: whether there is any _UPPER line.  Bit for bit those of two ``_rolling_pieces`` calls (tests/test_judge.py),
-    with the geometry shared between the two heights and the sign of ``det[b, W_A', W_P]``
-    divided out: with ``s = +-1``, ``-(s N) / ((s be) k) == N / -(be k)`` exactly in IEEE
-    arithmetic, and the slope ``(s be) k`` is ``-(s * -(be k))`` exactly.
+    outer, friction inner) with E = ``edges``: ``lo0 = root0`` and ``lo1 = root1 - root0``
+    on _LOWER lines (``-inf`` and 0 elsewhere), ``hi0``, ``hi1`` likewise on _UPPER lines,
+    ``bad`` (T, E) where some piece is _BAD at d_A' = 0, ``same`` (T,) where every kind is
+    the same at both heights and ``upper``: whether there is any _UPPER line.  Bit for bit
+    those of two ``_rolling_pieces`` calls (tests/test_judge.py), with the geometry shared
+    between the two heights and the sign of ``det[b, W_A', W_P]`` divided out: with
+    ``s = +-1``, ``-(s N) / ((s be) k) == N / -(be k)`` exactly in IEEE arithmetic, and the
+    slope ``(s be) k`` is ``-(s * -(be k))`` exactly.
     """
     mu_s, mu_t = fr[:, 0], fr[:, 1]
     Wa0, Wp, b = _mode_wrenches(problem, th, 0.0, mu_s, mu_t)         # (T, M, 3)

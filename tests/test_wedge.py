@@ -167,3 +167,33 @@ def test_jaw_force_field():
     for bad in (0, -1.0, float("inf"), "10", True):
         with pytest.raises(GripAlignError, match="jaw_force_weights"):
             Problem.from_spec(dict(base, jaw_force_weights=bad))
+
+
+def test_written_out_minors_equal_the_cofactor_expansion():
+    """The minors of (15w)'s closed form, written out for P's generators (-+mu_s, 1, 0) and
+    b = (0, 1, t), equal the plain 3 x 3 cofactor expansion bit for bit on finite states
+    (up to the sign of a zero), friction 0 included."""
+    from itertools import combinations
+
+    from gripalign_opt.wedge import _TRIPLES, _det3, _grid_columns, _minors
+
+    rng = np.random.default_rng(21)
+    n_states = 0
+    for _ in range(6):
+        p = random_problem(rng)
+        th = np.linspace(0.0, p.theta_d, 60)
+        top = float(np.ptp(p.vertices[:, 1]))
+        dA, dAp = rng.uniform(0.05 * top, top, 20), rng.uniform(0.05 * top, top, 20)
+        for ms, mt in ((0.3, 0.2), (0.0, 0.4), (0.5, 0.0), tuple(rng.uniform(0, 1, 2))):
+            e, cols, b = _grid_columns(p, th, dA, dAp, ms, mt)
+            D, Eb = _minors(cols, b)
+            fin = np.all([np.isfinite(np.broadcast_to(v, e.shape)) for c in cols for v in c],
+                         axis=0)
+            for (i, j, k), d in zip(_TRIPLES, D):
+                ref = np.broadcast_to(_det3(cols[i], cols[j], cols[k]), e.shape)
+                assert np.array_equal(np.broadcast_to(d, e.shape)[fin], ref[fin])
+            for m, n in combinations(range(6), 2):
+                ref = np.broadcast_to(_det3(b, cols[m], cols[n]), e.shape)
+                assert np.array_equal(np.broadcast_to(Eb[m, n], e.shape)[fin], ref[fin])
+            n_states += int(fin.sum())
+    assert n_states > 10_000
