@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ._distinct import distinct_rows
 from .accessibility import _rate, gap
 from .design import ROLES, Design
 from .errors import GripAlignError
@@ -317,29 +318,6 @@ def certify(problem: Problem, design: Design, *, resolution_deg: float = DEFAULT
                         friction=friction)[0]
 
 
-def _unique_rows(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unique rows of the stacked columns and the inverse index."""
-    M = np.column_stack(cols)
-    u, inv = np.unique(M, axis=0, return_inverse=True)
-    return u, inv.reshape(-1)
-
-
-def _ids(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Ids of the distinct rows of the stacked columns: (first row of each id, inverse).
-
-    Exact: each column is replaced by the index of its value among the column's distinct
-    values, and the indices are combined pairwise, so no float is ever rounded.
-    """
-    key = np.zeros(cols[0].size, dtype=np.int64)
-    for c in cols:
-        _, v = np.unique(c, return_inverse=True)
-        v = v.reshape(-1).astype(np.int64)
-        _, key = np.unique(key * (int(v.max()) + 1 if v.size else 1) + v, return_inverse=True)
-        key = key.reshape(-1).astype(np.int64)
-    _, first = np.unique(key, return_index=True)
-    return first, key
-
-
 _DETAILS = {"pushing phase": "A' slides the part without tipping it over v2",
             "toppling (15)": "A above the rolling function",
             "toppling (16)": "A below the top of the part", "A' on e_n": "A' below v_n",
@@ -488,18 +466,18 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     if "pair" in known:
         inv_p, pc = known["pair"]
     else:
-        first, inv_p = _ids(H[:, 0], H[:, 1])
+        first, inv_p = distinct_rows(H[:, 0], H[:, 1])
         pc = _pair_conditions(problem, H[first, 0], H[first, 1], theta, fr)
     if "B" in known:
         inv_b, accB = known["B"]
     else:
-        first_b, inv_b = _ids(H[:, 0], H[:, 2], O[:, 0])
+        first_b, inv_b = distinct_rows(H[:, 0], H[:, 2], O[:, 0])
         accB = _access_conditions(problem, H[first_b, 0], H[first_b, 2], O[first_b, 0], "right",
                                   theta)
     if "B_prime" in known:
         inv_bp, accBp = known["B_prime"]
     else:
-        first_bp, inv_bp = _ids(H[:, 1], H[:, 3], O[:, 1])
+        first_bp, inv_bp = distinct_rows(H[:, 1], H[:, 3], O[:, 1])
         accBp = _access_conditions(problem, H[first_bp, 1], H[first_bp, 3], O[first_bp, 1],
                                    "left", theta)
     hs, hinv = np.unique(H, return_inverse=True)

@@ -400,3 +400,21 @@ def test_speculative_bisection_is_the_bisection(monkeypatch):
         assert np.array_equal(plain, spec)
         moved += int(np.sum((plain > a) & (plain < b - 1)))
     assert moved >= 10   # answers strictly inside the intervals: the replay has teeth
+
+
+def test_distinct_rows_equal_numpys_unique_rows():
+    """The window engine's and the judge's distinct rows (per-column ids) are the rows and
+    the inverse of ``np.unique(axis=0)``, on floats with repeats and on integer ids."""
+    from gripalign_opt._distinct import distinct_rows
+
+    rng = np.random.default_rng(17)
+    for n in (0, 1, 7, 5000):
+        a = rng.choice(rng.uniform(-3.0, 50.0, 40), n)
+        b = rng.integers(0, 9, n)
+        c = rng.choice(np.array([0.5, 1e-12, 3.25, 1e6]), n)
+        M = np.column_stack([a, b, c])
+        first, inv = distinct_rows(a, b, c)
+        u, ref = np.unique(M, axis=0, return_inverse=True)
+        assert np.array_equal(M[first], u)
+        assert np.array_equal(inv, ref.reshape(-1))
+        assert np.array_equal(M[first][inv], M)
