@@ -159,11 +159,14 @@ def _chord_end(P: np.ndarray, h: np.ndarray, side: str, *, lengths: np.ndarray |
         lo = np.where(dz < 0, zb, np.inf)
         hi = np.where(dz < 0, za, -np.inf)
         mask = (lo <= h[..., None]) & (h[..., None] < hi)
-    any_ = mask.any(axis=-1)
-    e = np.where(any_, np.argmax(mask, axis=-1), -1)
+    # the first edge that holds the height, and whether there is one: the mask at that
+    # edge (a gather; ``any`` along the short edge axis costs several times more)
+    first = np.argmax(mask, axis=-1)
+    any_ = mask.reshape(-1)[np.arange(first.size) * n + first.reshape(-1)].reshape(first.shape)
+    e = np.where(any_, first, -1)
     # gather the chosen edge's numbers by flat index (rows of P broadcast to h's shape)
     rows = np.broadcast_to(np.arange(int(np.prod(lead))).reshape(lead), h.shape)
-    flat = rows * n + np.maximum(e, 0)
+    flat = rows * n + first
     zae, dze, axe, bxe = (v.reshape(-1)[flat] for v in (za, dz, ax, bx))
     with np.errstate(divide="ignore", invalid="ignore"):
         s = (h - zae) / dze
