@@ -189,23 +189,30 @@ def _jam_from_columns(cols, b, F: float) -> tuple[np.ndarray, np.ndarray]:
         # rows alpha k + beta s + gamma >= 0 with k the kept A generator
         rows = [(one, zero, zero), (Ea, Eb, Ec), (Qa + Xa, Qb + Xb, Qc + Xc),
                 (Qa - Xa, Qb - Xb, Qc - Xc)]
-        s_rows = [(one, zero), (-one, one)]                     # 0 <= s <= 1
-        for a_, b_, c_ in rows[1:]:
-            flat = a_ == 0
-            s_rows.append((np.where(flat, b_, 0.0), np.where(flat, c_, 1.0)))
-        for (ai, bi, ci), (aj, bj, cj) in combinations(rows, 2):
-            opp = ai * aj < 0
-            wi, wj = np.abs(aj), np.abs(ai)
-            s_rows.append((np.where(opp, wi * bi + wj * bj, 0.0),
-                           np.where(opp, wi * ci + wj * cj, 1.0)))
         lo = np.zeros(shape)
         hi = np.ones(shape)
         flat_ok = np.ones(shape, dtype=bool)
-        for b_, c_ in s_rows:
+
+        def bound(b_, c_, on=None):
+            """The row ``b_ s + c_ >= 0`` where ``on`` (everywhere if None).  Elsewhere the
+            elimination leaves the trivial row (0, 1), which bounds nothing: it is not
+            built (np.where on these irregular masks is what costs)."""
+            nonlocal lo, hi, flat_ok
             r = -c_ / b_
-            lo = np.where(b_ > 0, np.maximum(lo, r), lo)
-            hi = np.where(b_ < 0, np.minimum(hi, r), hi)
-            flat_ok &= (b_ != 0) | (c_ >= 0)
+            up, dn, keep = b_ > 0, b_ < 0, (b_ != 0) | (c_ >= 0)
+            if on is not None:
+                up, dn, keep = up & on, dn & on, keep | ~on
+            lo = np.where(up, np.maximum(lo, r), lo)
+            hi = np.where(dn, np.minimum(hi, r), hi)
+            flat_ok &= keep
+
+        bound(one, zero)                                         # 0 <= s <= 1
+        bound(-one, one)
+        for a_, b_, c_ in rows[1:]:
+            bound(b_, c_, a_ == 0)
+        for (ai, bi, ci), (aj, bj, cj) in combinations(rows, 2):
+            wi, wj = np.abs(aj), np.abs(ai)
+            bound(wi * bi + wj * bj, wi * ci + wj * cj, ai * aj < 0)
         jam = flat_ok & (lo <= hi)
     return jam & decided, decided
 
