@@ -28,3 +28,10 @@ def distinct_rows(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         key = key.reshape(-1).astype(np.int64)
     _, first = np.unique(key, return_index=True)
     return first, key
+
+
+def unique_rows(*cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(np.column_stack(cols), axis=0, return_inverse=True)`` by
+    :func:`distinct_rows`: the distinct rows in lexicographic order, and the inverse."""
+    first, inv = distinct_rows(*cols)
+    return np.column_stack(cols)[first], inv

@@ -146,8 +146,9 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
     chunk = max(1, int(400_000 // T))
     acc = {k: (np.empty(N), np.empty(N)) for k in ("s15", "s16", "sAp")}
     # the chord under A depends on its height alone: once per distinct height
-    e_u, x_u = _right_chords(problem, theta, np.unique(dA))
-    at_u = np.unique(dA, return_inverse=True)[1].reshape(-1)
+    u_A, at_u = np.unique(dA, return_inverse=True)
+    e_u, x_u = _right_chords(problem, theta, u_A)
+    at_u = at_u.reshape(-1)
     Vn = vertex_functions(problem, theta)[:, -1]
 
     def worst(key: str, v: np.ndarray, rows: np.ndarray) -> None:

@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from ._distinct import distinct_rows
+from ._distinct import unique_rows
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
@@ -604,24 +604,19 @@ class _WindowEngine:
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
         self.theta = _response_theta(problem, resolution_deg)
         # distinct rows by per-column ids: np.unique(axis=0) sorts records, about 10x slower
-        first, self.pair = distinct_rows(H0[:, 0], H0[:, 1])
-        self.up = H0[first, :2]
+        self.up, self.pair = unique_rows(H0[:, 0], H0[:, 1])
         # chord ends at each tip height: A and B share the right side, A' and B' the left
         self.hr, r = np.unique(H0[:, [0, 2]], return_inverse=True)
         self.hl, l_ = np.unique(H0[:, [1, 3]], return_inverse=True)
         self.ir, self.il = r.reshape(-1, 2), l_.reshape(-1, 2)
         # fixturing combinations: (drive height id, fixturing height id, offset)
-        first, self.bid = distinct_rows(self.ir[:, 0], self.ir[:, 1], O[:, 0])
-        self.cb = np.column_stack([self.ir, O[:, 0]])[first]
-        first, self.bpid = distinct_rows(self.il[:, 0], self.il[:, 1], O[:, 1])
-        self.cbp = np.column_stack([self.il, O[:, 1]])[first]
+        self.cb, self.bid = unique_rows(self.ir[:, 0], self.ir[:, 1], O[:, 0])
+        self.cbp, self.bpid = unique_rows(self.il[:, 0], self.il[:, 1], O[:, 1])
         self._pc = _Cache(3, n_ids=len(self.up))
         self._bc, self._bpc = _Cache(2, n_ids=len(self.cb)), _Cache(2, n_ids=len(self.cbp))
         # path 1 of the continuation depends on (A, A') and F's combination only
-        first, t1r = distinct_rows(self.pair, self.bid)
-        self.t1r = np.column_stack([self.pair, self.bid])[first]
-        first, t1l = distinct_rows(self.pair, self.bpid)
-        self.t1l = np.column_stack([self.pair, self.bpid])[first]
+        self.t1r, t1r = unique_rows(self.pair, self.bid)
+        self.t1l, t1l = unique_rows(self.pair, self.bpid)
         self.it1 = np.column_stack([t1r, t1l])
         self._t1c = (_Cache(2, n_ids=len(self.t1r)), _Cache(2, n_ids=len(self.t1l)))
         # path 2 depends on (F's side, F's height, F2's combination, where path 1 ended)

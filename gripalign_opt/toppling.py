@@ -183,6 +183,16 @@ def _rolling_pieces(problem: Problem, th: np.ndarray, d_A_prime, fr: np.ndarray,
     return np.stack(roots, axis=-1), np.stack(kinds, axis=-1)
 
 
+def _cos_sin_per_mu(base: np.ndarray, coef, mu_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of ``base + coef * arctan(mu_t)``, mu_t (M,) on the last axis, each
+    evaluated once per distinct value of mu_t (a friction grid repeats each mu_t for every
+    mu_s) and spread over the axis: the same numbers."""
+    u, of = np.unique(mu_t, return_inverse=True)
+    a = base + coef * np.arctan(u)
+    of = of.reshape(-1)
+    return np.take(np.cos(a), of, -1), np.take(np.sin(a), of, -1)
+
+
 def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.ndarray):
     """The rolling-bound lines of :class:`RollingTable` in one pass over the pieces.
 
@@ -207,10 +217,6 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     X, Z = V[..., 0][..., None], V[..., 1][..., None]                  # (T, E, 1)
     xi = (th[:, None] + problem.psi[None, edges])[..., None]
     vis = np.sin(xi) > 1e-12
-    # the toppling force's direction depends on mu_t alone: its cos and sin once per value
-    u_t, of_t = np.unique(mu_t, return_inverse=True)
-    of_t = of_t.reshape(-1)
-    alpha_t = np.arctan(u_t)[None, None, :]                            # (1, 1, U)
     T, E, M = th.size, edges.size, fr.shape[0]
     P = 6
     lo0 = np.empty((T, E, P, M))
@@ -241,8 +247,8 @@ def _rolling_lines(problem: Problem, th: np.ndarray, fr: np.ndarray, edges: np.n
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         cot = np.cos(xi) / np.sin(xi)
         for sg in (1.0, -1.0):
-            g = xi + np.pi / 2 + sg * alpha_t                          # (T, E, U)
-            fx, fz = np.take(np.cos(g), of_t, -1), np.take(np.sin(g), of_t, -1)
+            # the toppling force's direction (T, E, M)
+            fx, fz = _cos_sin_per_mu(xi + np.pi / 2, sg, mu_t)
             tau0 = (X - Z * cot) * fz
             k = fz * cot - fx
             for (c2a, c3a), (c2b, c3b), dep in (((Wa0, Wp), (Wa1, Wp), True),
@@ -693,13 +699,11 @@ def _det_coefficients(problem: Problem, th: np.ndarray, mu_s: np.ndarray, mu_t: 
     phi = problem.omega + th
     alpha_s = np.arctan(mu_s)
     sigma = np.where(np.cos(phi) < 0, 1.0, -1.0)
-    grid = np.ndim(mu_t) == 1 and np.shape(th)[-1:] == (1,)
-    # on a grid of angles x friction values, cos and sin once per value of mu_t
-    u, of_t = np.unique(mu_t, return_inverse=True) if grid else (mu_t, None)
-    beta = phi - np.pi / 2 + sigma * np.arctan(u)
-    cb, sb = np.cos(beta), np.sin(beta)
-    if grid:
-        cb, sb = np.take(cb, of_t.reshape(-1), -1), np.take(sb, of_t.reshape(-1), -1)
+    if np.ndim(mu_t) == 1 and np.shape(th)[-1:] == (1,):   # a grid of angles x values
+        cb, sb = _cos_sin_per_mu(phi - np.pi / 2, sigma, mu_t)
+    else:
+        beta = phi - np.pi / 2 + sigma * np.arctan(mu_t)
+        cb, sb = np.cos(beta), np.sin(beta)
     t = problem.rho * np.cos(problem.eta + th)
     c0 = t * (cb * np.cos(alpha_s) + sb * np.sin(alpha_s))
     c1 = -np.sin(alpha_s) * (np.cos(phi) / np.sin(phi) * sb - cb)
@@ -845,8 +849,10 @@ def _toppling_slacks_on(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
     e = np.asarray(edge).reshape(N, T)
     tab = _cached_table(problem, theta, fr,
                         build=N >= _TABLE_MIN_PAIRS if table is None else table)
-    if tab is not None and tab._env is None and not (table is True and prune is not False) \
-            and np.unique(d_A_prime).size * problem.n <= N:
+    # the window engine on many pairs: per query, on the pruned envelopes (a few lines
+    # each; building them costs about a second) once asked for or built
+    pruned = tab is not None and ((table is True and prune is not False) or tab._env is not None)
+    if tab is not None and not pruned and np.unique(d_A_prime).size * problem.n <= N:
         # few distinct d_A' serve many pairs (the sampler, the judge): evaluate each once
         # on every angle and edge, without building the envelopes
         lo, hi = tab.bounds_grouped(np.maximum(e, 0), d_A_prime)
@@ -858,10 +864,7 @@ def _toppling_slacks_on(problem: Problem, theta: np.ndarray, d_A: np.ndarray,
             rb = rolling_bounds(problem, np.tile(theta, N), hp, fr, edge=ee)
             lo, hi = rb.lo[:, 0], rb.hi[:, 0]
         else:
-            # the window engine on many pairs: per query, on the pruned envelopes (a few
-            # lines each; building them costs about a second) once asked for or built
-            prune_q = (table is True and prune is not False) or tab._env is not None
-            lo, hi = tab.bounds(it, ee, hp, prune=prune_q)
+            lo, hi = tab.bounds(it, ee, hp, prune=pruned)
         lo, hi = lo.reshape(N, T), hi.reshape(N, T)
     h = d_A[:, None]
     s15 = np.where(e >= 0, np.minimum(h - lo, hi - h), -_INF)

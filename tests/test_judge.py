@@ -405,7 +405,7 @@ def test_speculative_bisection_is_the_bisection(monkeypatch):
 def test_distinct_rows_equal_numpys_unique_rows():
     """The window engine's and the judge's distinct rows (per-column ids) are the rows and
     the inverse of ``np.unique(axis=0)``, on floats with repeats and on integer ids."""
-    from gripalign_opt._distinct import distinct_rows
+    from gripalign_opt._distinct import distinct_rows, unique_rows
 
     rng = np.random.default_rng(17)
     for n in (0, 1, 7, 5000):
@@ -418,3 +418,5 @@ def test_distinct_rows_equal_numpys_unique_rows():
         assert np.array_equal(M[first], u)
         assert np.array_equal(inv, ref.reshape(-1))
         assert np.array_equal(M[first][inv], M)
+        rows, inv2 = unique_rows(a, b, c)
+        assert np.array_equal(rows, u) and np.array_equal(inv2, ref.reshape(-1))
