@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -357,17 +357,30 @@ class _Verdicts:
         lo, hi = self.window
         return np.maximum(0.0, np.minimum(-lo, hi))
 
-    def add_half_widths(self, friction: np.ndarray) -> None:
-        """Window half-widths of the valid designs in one batch (0 for the others)."""
+    @staticmethod
+    def add_half_widths(verdicts: Sequence[_Verdicts], friction: np.ndarray, *,
+                        progress: Callable[[float], object] | None = None) -> None:
+        """Window half-widths of the valid designs of ``verdicts`` (blocks of one problem)
+        in one batch, so that the blocks share the window engine's work (0 for the
+        invalid ones).  ``progress(units)``: called as the ranking advances, 2 units per
+        valid design in all."""
         from .offset import _half_width_arrays
 
-        hw = np.zeros(len(self))
-        idx = np.flatnonzero(self.valid)
-        if idx.size:
-            hw[idx] = _half_width_arrays(self.problem, self.H[idx], self.O[idx],
-                                         np.ones(idx.size, dtype=bool),
-                                         resolution_deg=self.resolution_deg, friction=friction)
-        self.half, self._friction = hw, friction
+        if not verdicts:
+            return
+        v0 = verdicts[0]
+        idx = [np.flatnonzero(v.valid) for v in verdicts]
+        H = np.concatenate([v.H[i] for v, i in zip(verdicts, idx)])
+        O = np.concatenate([v.O[i] for v, i in zip(verdicts, idx)])
+        hw_all = _half_width_arrays(v0.problem, H, O, np.ones(H.shape[0], dtype=bool),
+                                    resolution_deg=v0.resolution_deg, friction=friction,
+                                    progress=progress)
+        a = 0
+        for v, i in zip(verdicts, idx):
+            hw = np.zeros(len(v))
+            hw[i] = hw_all[a:a + i.size]
+            a += i.size
+            v.half, v._friction = hw, friction
 
     def fill_windows(self, idx: Sequence[int]) -> None:
         """After :meth:`add_half_widths`: the full windows of designs ``idx``, one batch."""

@@ -231,8 +231,8 @@ def _path_stride(delta: np.ndarray) -> np.ndarray:
 
 def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarray,
                 delta: np.ndarray, h0: np.ndarray, right: np.ndarray, mu_t: np.ndarray,
-                watch: tuple[bool, bool, bool] = (True, True, True), forces: list | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+                watch: tuple[bool, bool, bool] = (True, True, True), forces: list | None = None,
+                points: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Quasi-static check of a three-tip path with P off the table (delta > 0).
 
     Path point k of row m: the part at angle ``theta[m, k]`` (rad) with P lifted by
@@ -248,79 +248,164 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     the jaws having to open, a vertex under the table) or -1 if it reaches the pocket.  A
     tip leaving before the path is blocked, at any ``mu_t``, wins; then the earliest.
     Only the tips in ``watch`` are checked for leaving.  ``forces``, if a list, receives
-    the normal forces (3, M, K), in part weights, for each ``mu_t`` (for tests).
+    the normal forces (3, M, K), in part weights, for each ``mu_t`` (for tests; NaN on
+    the padding).  ``points(m, k, compute)``, if given, returns the records of the path
+    points ``(m, k)`` (:func:`_path_points`, packed by :func:`_pack_points`), where
+    ``compute(sel)`` computes those of the points ``sel`` of them: a caller may cache
+    them, since a point's record depends only on the point and the next one.
     """
     M, K = theta.shape
     last = ok.sum(axis=1) - 1
-    th = np.where(ok & np.isfinite(theta), theta, 0.0)
-    V = rotated_vertices(problem, th.ravel()).reshape(M, K, -1, 2)
-    n = V.shape[2]
+    m, k = np.nonzero(ok)
+    kn = np.minimum(k + 1, last[m])            # the next point (the pocket: itself)
+    mus = np.unique(mu_t)
+    lam = [] if forces is not None else None
+
+    def compute(sel: np.ndarray) -> np.ndarray:
+        ms, ks, kns = m[sel], k[sel], kn[sel]
+        return _pack_points(*_path_points(problem, theta[ms, ks], theta[ms, kns], s[ms, ks],
+                                          s[ms, kns], h0[:, ms], right[:, ms], mus, lam))
+    rec = compute(np.arange(m.size)) if points is None else points(m, k, compute)
+    if forces is not None:
+        for lm in lam:
+            f = np.full((3, M, K), np.nan)
+            f[:, m, k] = lm
+            forces.append(f)
+    full = np.zeros((M, K, rec.shape[1]))
+    full[m, k] = rec
+    broken, step, zmin, flags = _unpack_points(full, mus.size)
+    return _path_verdict(ok, last, broken, step, zmin + (delta[:, None] - s) < -1e-9, flags,
+                         watch)
+
+
+def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.ndarray,
+                 s_b: np.ndarray, h0: np.ndarray, right: np.ndarray, mus: np.ndarray,
+                 forces: list | None = None) -> tuple[np.ndarray, ...]:
+    """What :func:`_path_check` needs of E path points a (flat), each with the next point
+    b of its path (the pocket: b = a): angles ``th_a``, ``th_b`` (rad; not finite: the
+    path is broken there), shifts ``s_a``, ``s_b`` (mm), the tips' nominal heights ``h0``
+    (3, E) and sides ``right`` (3, E), the distinct ``mus``.
+
+    Returns ``broken`` (E,): a's angle or a tip's chord missing; ``step`` (E,): the step
+    a -> b is a fold (theta jumps by more than ``_JUMP``) or opens the jaws; ``zmin`` (E,):
+    the lowest vertex at a (mm, P on the table); ``flags`` (n_mu, 4, E): at each mu_t,
+    whether every normal force is negative or the balance singular, and whether tip 0, 1,
+    2's force is negative.  ``forces``, if a list, receives the forces (3, E) per mu_t.
+    The friction at a points the way the tips slide over the part, towards b.
+    """
+    E = th_a.size
+    theta = np.concatenate([th_a, th_b])
+    s = np.concatenate([s_a, s_b])
+    h0, right = np.concatenate([h0, h0], axis=1), np.concatenate([right, right], axis=1)
+    th = np.where(np.isfinite(theta), theta, 0.0)
+    V = rotated_vertices(problem, th)
+    n = V.shape[1]
     Vf = V.reshape(-1, 2)
-    base = np.arange(M * K).reshape(M, K) * n     # row of (m, k)'s first vertex in Vf
+    base = np.arange(2 * E) * n                   # row of point i's first vertex in Vf
     c, si = np.cos(th), np.sin(th)
-    kk = np.clip(np.minimum(np.arange(K)[None, :], last[:, None] - 1), 0, None)
     cols_n, cols_t, q_all, xs = [], [], [], []
     broken = ~np.isfinite(theta)
     for ci in range(3):
-        h = h0[ci][:, None] + s
+        h = h0[ci] + s
         rt = right[ci]
         if rt.all() or not rt.any():   # only the end the tip touches
             x, e = _chord_end(V, h, "right" if rt.all() else "left")
         else:
-            x, e = np.empty((M, K)), np.empty((M, K), dtype=np.int64)
+            x, e = np.empty(2 * E), np.empty(2 * E, dtype=np.int64)
             for side, rows in (("right", rt), ("left", ~rt)):
                 x[rows], e[rows] = _chord_end(V[rows], h[rows], side)
         broken = broken | np.isnan(x) | (e < 0)
         ee = np.maximum(e, 0)
-        a, b = Vf[base + ee], Vf[base + (ee + 1) % n]     # the edge's ends (M, K, 2)
+        a, b = Vf[base + ee], Vf[base + (ee + 1) % n]     # the edge's ends (2E, 2)
         ab = b - a   # the edge direction; its length written out (linalg.norm's sum, 5x faster)
-        u = ab / np.sqrt(ab[..., 0] * ab[..., 0] + ab[..., 1] * ab[..., 1])[..., None]
+        u = ab / np.sqrt(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1])[:, None]
         q = np.stack([np.nan_to_num(x), h], axis=-1)
         # the tip's place along its edge, in body coordinates (the rotation undone): the
-        # friction on the part points the way the tip slides over it, towards the next
-        # path point (the last point takes the step before)
-        along = (c * q[..., 0] + si * q[..., 1]) * (c * u[..., 0] + si * u[..., 1]) + \
-            (-si * q[..., 0] + c * q[..., 1]) * (-si * u[..., 0] + c * u[..., 1])
-        dm = np.concatenate([np.diff(along, axis=1), np.zeros((M, 1))], axis=1)
-        d = np.take_along_axis(dm, kk, axis=1)
+        # friction on the part points the way the tip slides over it, towards b
+        along = (c * q[:, 0] + si * q[:, 1]) * (c * u[:, 0] + si * u[:, 1]) + \
+            (-si * q[:, 0] + c * q[:, 1]) * (-si * u[:, 0] + c * u[:, 1])
+        d = along[E:] - along[:E]
         sigma = np.sign(np.where(np.abs(d) > 1e-12, d, 0.0))
-        cols_n.append(np.stack([-u[..., 1], u[..., 0]], axis=-1))    # inward normal
-        cols_t.append(sigma[..., None] * u)
-        q_all.append(q)
+        cols_n.append(np.stack([-u[:E, 1], u[:E, 0]], axis=-1))    # inward normal
+        cols_t.append(sigma[:, None] * u[:E])
+        q_all.append(q[:E])
         xs.append(x)
-    t = com_position(problem, th.ravel())[:, 0].reshape(M, K)
+    t = com_position(problem, th[:E])[:, 0]
     rhs = np.stack([np.zeros_like(t), np.ones_like(t), t])  # minus the weight's wrench
-    end = np.arange(K)[None, :] >= last[:, None]
     # kinematic failures, whatever the friction
-    thn = np.concatenate([th[:, 1:], th[:, -1:]], axis=1)
-    jump = (np.abs(thn - th) > _JUMP) & ~end
-    xr = np.where(right[0][:, None], xs[0], np.where(right[1][:, None], xs[1], xs[2]))
-    xl = np.where(~right[0][:, None], xs[0], np.where(~right[1][:, None], xs[1], xs[2]))
+    jump = np.abs(th[E:] - th[:E]) > _JUMP
+    xr = np.where(right[0], xs[0], np.where(right[1], xs[1], xs[2]))
+    xl = np.where(~right[0], xs[0], np.where(~right[1], xs[1], xs[2]))
     w = np.where(broken, np.nan, xr - xl)    # jaw opening, up to a constant
-    wn = np.concatenate([w[:, 1:], w[:, -1:]], axis=1)
-    opens = (wn > w + 1e-9) & ~end
-    low = (V[..., 1].min(axis=-1) + (delta[:, None] - s)) < -1e-9
-    kin = ok & (broken | jump | opens | low)
-    stop = _first(kin)
-    leave_at, leave_who = np.full(M, K), np.full(M, -1)
-    stall_at = stop.copy()
-    for mu in np.unique(mu_t):
+    opens = w[E:] > w[:E] + 1e-9
+    zmin = V[:E, :, 1].min(axis=-1)
+    flags = np.empty((mus.size, 4, E), dtype=bool)
+    for i, mu in enumerate(mus):
         f = [cn + mu * ct for cn, ct in zip(cols_n, cols_t)]
         # wrench components first, as wedge._det3 takes them
-        W = [np.stack([fi[..., 0], fi[..., 1], qi[..., 0] * fi[..., 1] - qi[..., 1] * fi[..., 0]])
+        W = [np.stack([fi[:, 0], fi[:, 1], qi[:, 0] * fi[:, 1] - qi[:, 1] * fi[:, 0]])
              for fi, qi in zip(f, q_all)]
         D = _det3(*W)
         with np.errstate(invalid="ignore", divide="ignore"):
-            lam = [_det3(*(W[:i] + [rhs] + W[i + 1:])) / np.where(D == 0, np.nan, D)
-                   for i in range(3)]
+            lam = [_det3(*(W[:j] + [rhs] + W[j + 1:])) / np.where(D == 0, np.nan, D)
+                   for j in range(3)]
         if forces is not None:
             forces.append(np.stack(lam))
         # every force negative: the path would need the squeeze to push the part down
         # (self-locking, past a zero of D in mu_t): the jaws stall there; so does a
         # singular (NaN) balance
-        lock = _first(ok & ~end & ~((lam[0] >= 0) | (lam[1] >= 0) | (lam[2] >= 0)))
-        first = np.stack([_first(ok & ~end & (li < 0)) if wi else np.full(M, K)
-                          for li, wi in zip(lam, watch)])
+        flags[i, 0] = ~((lam[0] >= 0) | (lam[1] >= 0) | (lam[2] >= 0))
+        for j in range(3):
+            flags[i, j + 1] = lam[j] < 0
+    return broken[:E], jump | opens, zmin, flags
+
+
+_FLAG_BITS = 52   # flag bits per float of a packed record (exact integers in a float64)
+
+
+def _pack_points(broken: np.ndarray, step: np.ndarray, zmin: np.ndarray, flags: np.ndarray
+                 ) -> np.ndarray:
+    """:func:`_path_points`'s record as float rows (E, 3 + words), for a :class:`_Cache`:
+    ``broken``, ``step``, ``zmin``, then the flags as bits of exact integers."""
+    E = zmin.size
+    bits = flags.reshape(-1, E)
+    n_w = max(1, -(-bits.shape[0] // _FLAG_BITS))
+    out = np.empty((E, 3 + n_w))
+    out[:, 0], out[:, 1], out[:, 2] = broken, step, zmin
+    for w in range(n_w):
+        b = bits[w * _FLAG_BITS:(w + 1) * _FLAG_BITS]
+        weights = np.left_shift(1, np.arange(b.shape[0], dtype=np.int64))
+        out[:, 3 + w] = weights @ b.astype(np.int64)
+    return out
+
+
+def _unpack_points(rec: np.ndarray, n_mu: int) -> tuple[np.ndarray, ...]:
+    """Inverse of :func:`_pack_points` on records of any leading shape (..., 3 + words):
+    ``broken``, ``step``, ``zmin`` (...) and ``flags`` (n_mu, 4, ...)."""
+    lead = rec.shape[:-1]
+    flags = np.empty((n_mu * 4,) + lead, dtype=bool)
+    words = rec[..., 3:].astype(np.int64)
+    for f in range(n_mu * 4):
+        flags[f] = (words[..., f // _FLAG_BITS] >> (f % _FLAG_BITS)) & 1
+    return (rec[..., 0] != 0, rec[..., 1] != 0, rec[..., 2],
+            flags.reshape((n_mu, 4) + lead))
+
+
+def _path_verdict(ok: np.ndarray, last: np.ndarray, broken: np.ndarray, step: np.ndarray,
+                  low: np.ndarray, flags: np.ndarray, watch: tuple[bool, bool, bool]
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_path_check`'s verdict from its points' records on (M, K): ``low`` (M, K),
+    a vertex under the table; the others as :func:`_path_points` gives them."""
+    M, K = ok.shape
+    end = np.arange(K)[None, :] >= last[:, None]
+    stop = _first(ok & (broken | (step & ~end) | low))
+    live = ok & ~end
+    leave_at, leave_who = np.full(M, K), np.full(M, -1)
+    stall_at = stop.copy()
+    for fl in flags:
+        lock = _first(live & fl[0])
+        first = np.stack([_first(live & fl[j + 1]) if wj else np.full(M, K)
+                          for j, wj in enumerate(watch)])
         kmu = first.min(axis=0)
         halt = np.minimum(stop, lock)
         # a tip leaving (before this friction value's own stall) at any friction value fails
@@ -331,6 +416,15 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     left = leave_at < K
     return (np.where(left, leave_at, stall_at),
             np.where(left, leave_who, np.where(stall_at < K, 3, -1)))
+
+
+_N_STRIDES = 31   # strides _COARSE * 2**m, m = 0 .. 30 (_path_stride)
+
+
+def _stride_code(delta: np.ndarray) -> np.ndarray:
+    """m of the path stride ``_COARSE * 2**m`` of offsets ``delta`` (mm), for keys."""
+    st = _path_stride(delta) // _COARSE
+    return np.rint(np.log2(st)).astype(np.int64)
 
 
 def _path_s(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -353,13 +447,23 @@ def _path_s(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.where(ok, s, 0.0), js, ok
 
 
+def _path_lattice(js: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_path_s` of lattice offsets ``js``, computed once per distinct offset (the
+    window engine asks for a few offsets at a time, each for many designs)."""
+    u, inv = np.unique(js, return_inverse=True)
+    s, pj, ok = _path_s(u * LATTICE_MM)
+    return s[inv], pj[inv], ok[inv]
+
+
 def _t1(problem: Problem, thF: np.ndarray, s: np.ndarray, ok: np.ndarray, delta: np.ndarray,
-        dA: np.ndarray, dAp: np.ndarray, dF: np.ndarray, fB: np.ndarray, mu_t: np.ndarray
-        ) -> tuple[np.ndarray, np.ndarray]:
-    """Path 1 of the continuation: A, A' and the first fixturing tip F (B if ``fB``)."""
+        dA: np.ndarray, dAp: np.ndarray, dF: np.ndarray, fB: np.ndarray, mu_t: np.ndarray,
+        points: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Path 1 of the continuation: A, A' and the first fixturing tip F (B if ``fB``);
+    ``points`` as in :func:`_path_check`."""
     M = thF.shape[0]
     return _path_check(problem, thF, s, ok, delta, np.stack([dA, dAp, dF]),
-                       np.stack([np.ones(M, bool), np.zeros(M, bool), fB]), mu_t)
+                       np.stack([np.ones(M, bool), np.zeros(M, bool), fB]), mu_t,
+                       points=points)
 
 
 def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
@@ -375,8 +479,9 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     angle rad, alignment 1 strict / 2 settled / 0 none, P lift mm); item 5 of
     formulations/offset_response.md.  ``t1``: path 1's check (:func:`_t1`), if known.
     ``path2(c, k1, check)``: path 2's check of rows ``c`` (path 1 ended at ``k1``), where
-    ``check(sel)`` runs it on rows ``c[sel]``; lets a caller cache it (it depends on F's
-    height, F2's combination, ``k1`` and ``delta`` only, not on F's jaw-mate).
+    ``check(sel, points=None)`` runs it on rows ``c[sel]`` (``points`` as in
+    :func:`_path_check`); lets a caller cache it (it depends on F's height, F2's
+    combination, ``k1`` and ``delta`` only, not on F's jaw-mate).
     """
     M, K = s.shape
     rows = np.arange(M)
@@ -429,11 +534,11 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
         # F or F2 leaving here turns the part back towards path 1, where the jaw-mate
         # leaves: the part is trapped between the two and carried up with them, so only
         # D' leaving (the part turned on by F and F2) is a failure
-        def check(sel):
+        def check(sel, points=None):
             return _path_check(problem, th2[sel], s2[sel], ok2[sel], delta[c][sel],
                                np.stack([dF[c][sel], dD[c][sel], dF2[c][sel]]),
                                np.stack([fBc[sel], ~fBc[sel], ~fBc[sel]]), mu_t,
-                               (False, True, False))
+                               (False, True, False), points=points)
         if path2 is None:
             kk2, why2 = check(np.arange(c.size))
         else:
@@ -458,6 +563,9 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
 #: Bytes one cache may use in its dense form (ids x lattice offsets); past that it keeps
 #: sorted keys instead
 _DENSE_BYTES = 160 * 2**20
+#: (design, offset) verdicts per block of the window engine: its (M, K) path arrays are
+#: a few hundred bytes per row
+_EVAL_ROWS = 250_000
 
 
 class _Cache:
@@ -503,13 +611,17 @@ class _Cache:
             return pos, np.zeros(key.shape, dtype=bool)
         return pos, (pos < self.keys.size) & (self.keys[np.minimum(pos, self.keys.size - 1)] == key)
 
-    def get(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
-        return self.get_at(ids, js, lambda sel: compute(ids[sel], js[sel] * LATTICE_MM))
+    def get(self, ids: np.ndarray, js: np.ndarray, compute, col: int | None = None
+            ) -> np.ndarray:
+        """The results of ``(ids, js)``, rows (n, n_fields) or field ``col`` only (n,);
+        ``compute(ids, offsets_mm)`` gives the missing ones."""
+        return self.get_at(ids, js, lambda sel: compute(ids[sel], js[sel] * LATTICE_MM), col)
 
-    def get_at(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
+    def get_at(self, ids: np.ndarray, js: np.ndarray, compute, col: int | None = None
+               ) -> np.ndarray:
         """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``."""
         if self._n_ids is not None and ids.size and self._cover(int(js.min()), int(js.max())):
-            return self._get_dense(ids, js, compute)
+            return self._get_dense(ids, js, compute, col)
         key = self._key(ids, js)
         pos, hit = self._lookup(key)
         if not hit.all() and self.limit is not None and \
@@ -532,7 +644,7 @@ class _Cache:
             self.keys, self.ptr = keys[order], ptr[order]
             self.n += m
             pos, hit = self._lookup(key)
-        return self.store[self.ptr[pos]]
+        return self.store[self.ptr[pos]] if col is None else self.store[self.ptr[pos], col]
 
     def _cover(self, j_lo: int, j_hi: int) -> bool:
         """Make the dense block span offsets ``j_lo .. j_hi``; False (and the sorted form
@@ -565,7 +677,8 @@ class _Cache:
         self._j0, self._span = lo, span
         return True
 
-    def _get_dense(self, ids: np.ndarray, js: np.ndarray, compute) -> np.ndarray:
+    def _get_dense(self, ids: np.ndarray, js: np.ndarray, compute, col: int | None
+                   ) -> np.ndarray:
         flat = ids.astype(np.int64) * self._span + (js.astype(np.int64) - self._j0)
         have = self._filled[flat]
         if not have.all():
@@ -575,7 +688,7 @@ class _Cache:
             self._vals[new] = self._rows(compute(miss[first]))
             self._filled[new] = True
             self.n += new.size
-        return self._vals[flat]
+        return self._vals[flat] if col is None else self._vals[flat, col]
 
     def _to_sorted(self) -> None:
         """Move the dense block's entries to the sorted form and stay there."""
@@ -623,6 +736,13 @@ class _WindowEngine:
         self._n_fh = max(self.hr.size, self.hl.size)
         n_ids = 2 * _K1_MAX * self._n_fh * max(len(self.cb), len(self.cbp))
         self._p2c = _Cache(2) if n_ids < (1 << 31) else None
+        # the paths' points, shared by the paths that pass them (_path_check's points):
+        # keyed by the path's tips, its stride and the point's lattice offset
+        n_rec = 3 + max(1, -(-4 * self.mu_t.size // _FLAG_BITS))
+        self._e1 = (_Cache(n_rec), _Cache(n_rec)) if \
+            max(len(self.t1r), len(self.t1l)) * _N_STRIDES < (1 << 31) else None
+        self._e2 = _Cache(n_rec) if self._p2c is not None and \
+            2 * self._n_fh * max(len(self.cb), len(self.cbp)) * _N_STRIDES < (1 << 31) else None
         # chord ends are whole theta rows: bound them (a recomputed row is cheap), else
         # they hold most of a big ranking's memory
         lim = max(64, _X_CACHE_FLOATS // self.theta.size)
@@ -652,7 +772,16 @@ class _WindowEngine:
         return n1, ang
 
     def evaluate(self, rows: np.ndarray, js: np.ndarray):
-        """Outcome codes etc. of designs ``rows`` at lattice offsets ``js`` (same shape)."""
+        """Outcome codes, final angles (rad) and first contacts of designs ``rows`` at
+        lattice offsets ``js`` (same shape), in blocks of ``_EVAL_ROWS``: the caches are
+        shared, the temporaries bounded."""
+        if rows.size <= _EVAL_ROWS:
+            return self._evaluate(rows, js)
+        parts = [self._evaluate(rows[a:a + _EVAL_ROWS], js[a:a + _EVAL_ROWS])
+                 for a in range(0, rows.size, _EVAL_ROWS)]
+        return tuple(np.concatenate(x) for x in zip(*parts))
+
+    def _evaluate(self, rows: np.ndarray, js: np.ndarray):
         p, th, fr = self.problem, self.theta, self.fr
         pc = self._pc.get(self.pair[rows], js, lambda i, d: _topple(
             p, self.up[i, 0] + d, self.up[i, 1] + d, th, fr,
@@ -667,10 +796,11 @@ class _WindowEngine:
                             & self.continuation)
         if go.size:
             r = rows[go]
-            s, pj, ok = _path_s(js[go] * LATTICE_MM)
+            s, pj, ok = _path_lattice(js[go])
             K = s.shape[1]
-            tB = self._bc.get(np.repeat(self.bid[r], K), pj.ravel(), self._contact_fn("right"))
-            tBp = self._bpc.get(np.repeat(self.bpid[r], K), pj.ravel(), self._contact_fn("left"))
+            tB = self._bc.get(np.repeat(self.bid[r], K), pj.ravel(), self._contact_fn("right"), 1)
+            tBp = self._bpc.get(np.repeat(self.bpid[r], K), pj.ravel(), self._contact_fn("left"),
+                                1)
             w = who[go]
             t1 = np.empty((go.size, 2))
             for side in (0, 1):
@@ -678,43 +808,67 @@ class _WindowEngine:
                 if m.any():
                     t1[m] = self._t1c[side].get(self.it1[r[m], side], js[go][m],
                                                 self._t1_fn(side))
-            c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB[:, 1].reshape(-1, K),
-                                     tBp[:, 1].reshape(-1, K), w, self.H0[r], self.mu_t,
+            c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB.reshape(-1, K),
+                                     tBp.reshape(-1, K), w, self.H0[r], self.mu_t,
                                      (t1[:, 0].astype(int), t1[:, 1].astype(int)),
-                                     self._path2_fn(r, js[go], w))
+                                     self._path2_fn(r, js[go], w, pj))
             keep = self.closure_ok[r] | (c2 != _CODE[ALIGNED])
             code[go] = np.where(keep, c2, code[go])
             final[go] = np.where(keep, f2, final[go])
         return code, final, who
 
-    def _path2_fn(self, r: np.ndarray, js: np.ndarray, who: np.ndarray):
-        """Path 2 of designs ``r`` at lattice offsets ``js`` (F: B where ``who`` is 0), cached
-        by what it depends on; None when the ids would not fit the cache's keys."""
+    def _path2_fn(self, r: np.ndarray, js: np.ndarray, who: np.ndarray, pj: np.ndarray):
+        """Path 2 of designs ``r`` at lattice offsets ``js`` (F: B where ``who`` is 0; path
+        points at lattice offsets ``pj``, :func:`_path_s`), cached by what it depends on;
+        None when the ids would not fit the cache's keys."""
         if self._p2c is None:
             return None
+        K = pj.shape[1]
+        code = _stride_code(js * LATTICE_MM)
 
         def path2(c, k1, check):
             fB = who[c] == 0
             fh = np.where(fB, self.ir[r[c], 1], self.il[r[c], 1])
             f2 = np.where(fB, self.bpid[r[c]], self.bid[r[c]])
             ids = ((f2 * self._n_fh + fh) * _K1_MAX + k1) * 2 + fB
-            out = self._p2c.get_at(ids, js[c], lambda sel: np.column_stack(check(sel)))
-            return out[:, 0].astype(int), out[:, 1].astype(int)
+            if self._e2 is None:
+                return self._unstack(self._p2c.get_at(ids, js[c], lambda sel: np.column_stack(
+                    check(sel))))
+            # path 2 starts where path 1 ended (as _continue shifts it)
+            pj2 = pj[c[:, None], np.minimum(k1[:, None] + np.arange(K), K - 1)]
+            eid = ((f2 * self._n_fh + fh) * 2 + fB) * _N_STRIDES + code[c]
+
+            def compute(sel):
+                e, p = eid[sel], pj2[sel]
+                return np.column_stack(check(sel, lambda m, k, comp: self._e2.get_at(
+                    e[m], p[m, k], comp)))
+            return self._unstack(self._p2c.get_at(ids, js[c], compute))
         return path2
+
+    @staticmethod
+    def _unstack(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return out[:, 0].astype(int), out[:, 1].astype(int)
 
     def _t1_fn(self, side: int):
         def compute(i: np.ndarray, d: np.ndarray):
             u = (self.t1r if side == 0 else self.t1l)[i]
             comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
             hs = self.hr if side == 0 else self.hl
-            s, pj, ok = _path_s(d)
+            s, pj, ok = _path_lattice(np.rint(d / LATTICE_MM).astype(np.int64))
             K = s.shape[1]
             cache = self._bc if side == 0 else self._bpc
             th = cache.get(np.repeat(u[:, 1], K), pj.ravel(),
-                           self._contact_fn("right" if side == 0 else "left"))[:, 1]
+                           self._contact_fn("right" if side == 0 else "left"), 1)
             pr = self.up[u[:, 0]]
+            points = None
+            if self._e1 is not None:
+                eid = i * _N_STRIDES + _stride_code(d)
+
+                def points(m, k, comp):
+                    return self._e1[side].get_at(eid[m], pj[m, k], comp)
             return _t1(self.problem, th.reshape(-1, K), s, ok, d, pr[:, 0], pr[:, 1],
-                       hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t)
+                       hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t,
+                       points)
         return compute
 
     def _contact_fn(self, side: str):
@@ -757,10 +911,11 @@ class _WindowEngine:
             out.append(np.where(ok0, np.round(sign * a * LATTICE_MM, 9), 0.0))
         return out[0], out[1]
 
-    def _bisect(self, rows: np.ndarray, sign: int, a: np.ndarray, b: np.ndarray
-                ) -> np.ndarray:
+    def _bisect(self, rows: np.ndarray, sign: int, a: np.ndarray, b: np.ndarray, *,
+                progress: Callable[[np.ndarray], object] | None = None) -> np.ndarray:
         """Last aligned lattice index (in steps of ``sign``) of designs ``rows``, between
-        an aligned ``a`` and a non-aligned ``b`` (arrays like ``rows``)."""
+        an aligned ``a`` and a non-aligned ``b`` (arrays like ``rows``); ``progress(i)``:
+        called with the positions in ``rows`` of the designs found in each round."""
         a, b = a.copy(), b.copy()
         todo = np.arange(rows.size)
         gap = int(np.max(b - a, initial=0))
@@ -781,7 +936,10 @@ class _WindowEngine:
             def aligned(i: np.ndarray, mid: np.ndarray) -> np.ndarray:
                 return self.aligned(rows[i], sign * mid)
         while todo.size:
-            todo = todo[b[todo] - a[todo] > 1]
+            found = b[todo] - a[todo] <= 1
+            if progress is not None:
+                progress(todo[found])
+            todo = todo[~found]
             if not todo.size:
                 break
             mid = (a[todo] + b[todo]) // 2
@@ -806,15 +964,19 @@ class _WindowEngine:
         return al.reshape(N, 2).all(axis=1)
 
     def half_widths(self, max_mm: float, rows: np.ndarray | None = None, *,
-                    top: bool = False) -> np.ndarray:
+                    top: bool = False, progress: Callable[[float], object] | None = None
+                    ) -> np.ndarray:
         """``max(0, min(-lo, hi))`` of :meth:`windows` (mm), the same numbers for less
         work: both sides are scanned together, and only the side(s) that fail first are
         bisected (the other end lies beyond that coarse step, so it cannot be nearer).
         ``rows``: only these designs (default all; the others get 0).  ``top``: only the
         largest half-width and its ties are wanted (an argmax); a design whose coarse scan
         fails at or before the coarse step that another design passes keeps that lower
-        bound unbisected, which is strictly below the largest."""
+        bound unbisected, which is strictly below the largest.  ``progress(units)``, if
+        given, is called as designs finish: 2 units per design of ``rows`` in all (its scan,
+        then its ends)."""
         N = self.H0.shape[0]
+        tick = progress if progress is not None else (lambda units: None)
         jmax = int(max_mm / LATTICE_MM)
         ok0 = self._aligned_at_0(rows)
         n_rows = N if rows is None else len(rows)
@@ -822,6 +984,7 @@ class _WindowEngine:
         fail_m = np.zeros(N, dtype=int)            # first coarse index where a side fails
         fail_side = np.zeros((N, 2), dtype=bool)   # (minus, plus) side fails there
         alive = np.flatnonzero(ok0)
+        tick(n_rows - alive.size)
         m = 1
         block = max(1, 32 // max(n_rows, 1))
         while alive.size and m * _COARSE <= jmax:
@@ -837,15 +1000,22 @@ class _WindowEngine:
             fail_side[alive[done]] = ~al[done, :, fb[done]]
             alive = np.delete(alive, done)
             m = int(ms[-1]) + 1
+            tick(done.size)
+        tick(alive.size)
         hw = last * _COARSE                        # lattice steps; capped rows keep this
         failed = np.flatnonzero(fail_m > 0)
         if top and failed.size:
             # hw < fail_m * _COARSE <= max(last) * _COARSE <= the largest half-width
             failed = failed[fail_m[failed] > last[ok0].max(initial=0)]
+        tick(n_rows - failed.size)
         hw[failed] = np.iinfo(np.int64).max
+        # a design's ends: half a unit per side bisected, or one for its only side
+        share = 1.0 / np.maximum(fail_side.sum(axis=1), 1)
         for side, sign in ((0, -1), (1, 1)):
             rows = failed[fail_side[failed, side]]
-            a = self._bisect(rows, sign, (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE)
+            a = self._bisect(rows, sign, (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE,
+                             progress=None if progress is None else
+                             (lambda i, rows=rows: tick(float(share[rows[i]].sum()))))
             hw[rows] = np.minimum(hw[rows], a)
         return np.where(ok0, np.round(hw * LATTICE_MM, 9), 0.0)
 
@@ -925,16 +1095,18 @@ def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: 
 
 def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
                        closure_ok: np.ndarray, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
-                       friction: np.ndarray | None = None, max_mm: float | None = None
-                       ) -> np.ndarray:
+                       friction: np.ndarray | None = None, max_mm: float | None = None,
+                       progress: Callable[[float], object] | None = None) -> np.ndarray:
     """Window half-widths (mm) of designs given as arrays: ``max(0, min(-lo, hi))`` of
-    :func:`_window_arrays`, computed without scanning the farther end."""
+    :func:`_window_arrays`, computed without scanning the farther end; ``progress`` as in
+    :meth:`_WindowEngine.half_widths`."""
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
         max_mm = _default_reach_mm(problem)
     if H0.shape[0] == 0:
         return np.zeros(0)
-    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(max_mm)
+    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(
+        max_mm, progress=progress)
 
 
 def offset_response(problem: Problem, design: Design, delta: float, *,

@@ -368,11 +368,11 @@ def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray
         v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=friction,
                    known=known)
         del P, E, W
-        if window:  # ranking needs the half-widths; full windows are found on access
-            v.add_half_widths(friction)
         out.append(v)
         if bar:
-            bar.update(1)
+            bar.update(block.shape[0])
+    if window:  # ranking needs the half-widths; full windows are found on access
+        _Verdicts.add_half_widths(out, friction, progress=bar.update if bar else None)
     return out
 
 
@@ -535,10 +535,11 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     sols = np.asarray(sols, dtype=np.int32).reshape(-1, 4)
     method = f"sample k={k}"
     verdicts: list[_Verdicts] = []
-    n_chunks = -(-sols.shape[0] // _JUDGE_CHUNK)
+    # units: one per design certified, two per design ranked (its window's scan and ends)
     bar = _bar(progress and sols.shape[0] > 200 if progress is not None else None,
-               total=n_chunks, desc=f"certifying and ranking {sols.shape[0]} solutions",
-               unit="block")
+               total=sols.shape[0] * (3 if rank else 1),
+               desc=f"certifying{' and ranking' if rank else ''} {sols.shape[0]} solutions",
+               unit="design")
     if sols.shape[0] and not interrupted:
         kw = {"resolution_deg": resolution_deg, "friction": fr, "memo": memo}
         try:

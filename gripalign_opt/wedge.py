@@ -185,36 +185,55 @@ def _jam_from_columns(cols, b, F: float) -> tuple[np.ndarray, np.ndarray]:
         Qa, Qb, Qc = (mu * (-ae * kz - ez * Ea), mu * (-ae * z1 - ez * Eb),
                       mu * (ae * (1.0 - z0) - ez * Ec))          # ae * mu_s * P normal
         Xa, Xb, Xc = ae * kx + ex * Ea, ex * Eb, ae * F + ex * Ec  # ae * P tangential
-        one, zero = np.ones(shape), np.zeros(shape)
-        # rows alpha k + beta s + gamma >= 0 with k the kept A generator
-        rows = [(one, zero, zero), (Ea, Eb, Ec), (Qa + Xa, Qb + Xb, Qc + Xc),
-                (Qa - Xa, Qb - Xb, Qc - Xc)]
-        lo = np.zeros(shape)
-        hi = np.ones(shape)
-        flat_ok = np.ones(shape, dtype=bool)
+        # rows alpha k + beta s + gamma >= 0 with k the kept A generator: (1, 0, 0), E,
+        # Q + X, Q - X.  The combination of E with Q - X alone rules out nearly every state
+        # without a jam (> 99.9 % on the embedded parts): the full elimination runs only
+        # where it does not, which gives the same verdicts (more rows only tighten [lo, hi])
+        rows = [(Ea, Eb, Ec), (Qa - Xa, Qb - Xb, Qc - Xc)]
+        cand = _fm_bounds(rows, [(0, 1)], rows_alone=False)
+        idx = np.flatnonzero(cand)
+        jam = np.zeros(shape, dtype=bool)
+        if idx.size:
+            def at(v):
+                return np.broadcast_to(v, shape).reshape(-1)[idx]
+            Q = (at(Qa), at(Qb), at(Qc))
+            X = (at(Xa), at(Xb), at(Xc))
+            rows = [(np.ones(idx.size), np.zeros(idx.size), np.zeros(idx.size)),
+                    (at(Ea), at(Eb), at(Ec)), tuple(q + x for q, x in zip(Q, X)),
+                    tuple(q - x for q, x in zip(Q, X))]
+            jam.reshape(-1)[idx] = _fm_bounds(rows, list(combinations(range(4), 2)))
+    return jam & decided, decided
 
-        def bound(b_, c_, on=None):
-            """The row ``b_ s + c_ >= 0`` where ``on`` (everywhere if None).  Elsewhere the
-            elimination leaves the trivial row (0, 1), which bounds nothing: it is not
-            built (np.where on these irregular masks is what costs)."""
-            nonlocal lo, hi, flat_ok
-            r = -c_ / b_
-            up, dn, keep = b_ > 0, b_ < 0, (b_ != 0) | (c_ >= 0)
-            if on is not None:
-                up, dn, keep = up & on, dn & on, keep | ~on
-            lo = np.where(up, np.maximum(lo, r), lo)
-            hi = np.where(dn, np.minimum(hi, r), hi)
-            flat_ok &= keep
 
-        bound(one, zero)                                         # 0 <= s <= 1
-        bound(-one, one)
+def _fm_bounds(rows, pairs, *, rows_alone: bool = True) -> np.ndarray:
+    """Fourier-Motzkin's last step on ``s in [0, 1]``: whether the rows
+    ``alpha k + beta s + gamma >= 0`` leave some ``s``, with ``k`` eliminated by the row
+    ``pairs`` (i, j) where their alphas have opposite signs and, if ``rows_alone``, by
+    each row but the first (``k >= 0``) where its alpha is 0."""
+    shape = np.broadcast(*rows[0]).shape
+    lo = np.zeros(shape)
+    hi = np.ones(shape)
+    flat_ok = np.ones(shape, dtype=bool)
+
+    def bound(b_, c_, on):
+        """The row ``b_ s + c_ >= 0`` where ``on``.  Elsewhere the elimination leaves the
+        trivial row (0, 1), which bounds nothing: it is not built (np.where on these
+        irregular masks is what costs)."""
+        nonlocal lo, hi, flat_ok
+        r = -c_ / b_
+        up, dn, keep = (b_ > 0) & on, (b_ < 0) & on, (b_ != 0) | (c_ >= 0) | ~on
+        lo = np.where(up, np.maximum(lo, r), lo)
+        hi = np.where(dn, np.minimum(hi, r), hi)
+        flat_ok &= keep
+
+    if rows_alone:
         for a_, b_, c_ in rows[1:]:
             bound(b_, c_, a_ == 0)
-        for (ai, bi, ci), (aj, bj, cj) in combinations(rows, 2):
-            wi, wj = np.abs(aj), np.abs(ai)
-            bound(wi * bi + wj * bj, wi * ci + wj * cj, ai * aj < 0)
-        jam = flat_ok & (lo <= hi)
-    return jam & decided, decided
+    for i, j in pairs:
+        (ai, bi, ci), (aj, bj, cj) = rows[i], rows[j]
+        wi, wj = np.abs(aj), np.abs(ai)
+        bound(wi * bi + wj * bj, wi * ci + wj * cj, ai * aj < 0)
+    return flat_ok & (lo <= hi)
 
 
 def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.ndarray:

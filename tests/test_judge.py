@@ -374,6 +374,44 @@ def test_path_two_cache_keeps_where_path_one_ended():
     assert np.array_equal(code, code0) and np.array_equal(final, final0)
 
 
+def test_cached_path_points_give_the_uncached_outcomes():
+    """The engine caches the continuation's path points by the path's tips, its stride
+    and the point's offset (a point's record depends on the next point too, which those
+    fix): the outcomes and final angles of every design at offsets on and off the path
+    strides of 0.05, 0.1 and 0.2 mm (0.05 to 3.45 mm) equal those of an engine that computes every path's
+    points.  (Part 4 of the random race at k = 6: leaving the stride out of the key changes
+    150 outcomes here.)"""
+    from gripalign_opt._random import random_problem
+    from gripalign_opt.offset import _engine
+
+    rng = np.random.default_rng(20261213)
+    for _ in range(5):
+        p = random_problem(rng)
+    ds = list(S.sample_designs(p, 6, rank=False, progress=False).designs)
+    offsets = np.concatenate([np.arange(10, 700, 10), [37, 163, 333, 517]])
+    rows = np.repeat(np.arange(len(ds)), offsets.size)
+    js = np.tile(offsets, len(ds))
+    cached = _engine(p, ds)
+    code, final, _ = cached.evaluate(rows, js)
+    assert cached._e1[0].n + cached._e1[1].n > 0 and cached._e2.n > 0
+    plain = _engine(p, ds)
+    plain._e1 = plain._e2 = None
+    code0, final0, _ = plain.evaluate(rows, js)
+    assert np.array_equal(code, code0) and np.array_equal(final, final0, equal_nan=True)
+    assert len(set(code0.tolist())) >= 4
+
+
+def test_half_width_progress_counts_two_units_per_design():
+    from gripalign_opt.offset import _engine
+
+    p = load_problem("fig11")
+    ds = list(S.sample_designs(p, 4, rank=False, progress=False).designs)
+    units: list[float] = []
+    hw = _engine(p, ds).half_widths(3.0, progress=units.append)
+    assert np.array_equal(hw, _engine(p, ds).half_widths(3.0))
+    assert sum(units) == pytest.approx(2 * len(ds)) and len(units) > 4
+
+
 def test_speculative_bisection_is_the_bisection(monkeypatch):
     """On a few designs the engine asks for every lattice point inside a bisection's
     interval at once and replays the bisection on those verdicts: the same answers as
