@@ -839,11 +839,15 @@ class _WindowEngine:
             eid = ((f2 * self._n_fh + fh) * 2 + fB) * _N_STRIDES + code[c]
 
             def compute(sel):
-                e, p = eid[sel], pj2[sel]
-                return np.column_stack(check(sel, lambda m, k, comp: self._e2.get_at(
-                    e[m], p[m, k], comp)))
+                return np.column_stack(check(sel, self._points(self._e2, eid[sel], pj2[sel])))
             return self._unstack(self._p2c.get_at(ids, js[c], compute))
         return path2
+
+    @staticmethod
+    def _points(cache: _Cache, eid: np.ndarray, pj: np.ndarray) -> Callable:
+        """:func:`_path_check`'s ``points``: the records of rows with path-point keys ``eid``
+        (M,) (tips and stride) at lattice offsets ``pj`` (M, K), from ``cache``."""
+        return lambda m, k, compute: cache.get_at(eid[m], pj[m, k], compute)
 
     @staticmethod
     def _unstack(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -860,12 +864,8 @@ class _WindowEngine:
             th = cache.get(np.repeat(u[:, 1], K), pj.ravel(),
                            self._contact_fn("right" if side == 0 else "left"), 1)
             pr = self.up[u[:, 0]]
-            points = None
-            if self._e1 is not None:
-                eid = i * _N_STRIDES + _stride_code(d)
-
-                def points(m, k, comp):
-                    return self._e1[side].get_at(eid[m], pj[m, k], comp)
+            points = None if self._e1 is None else \
+                self._points(self._e1[side], i * _N_STRIDES + _stride_code(d), pj)
             return _t1(self.problem, th.reshape(-1, K), s, ok, d, pr[:, 0], pr[:, 1],
                        hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t,
                        points)
