@@ -359,11 +359,12 @@ class _Verdicts:
 
     @staticmethod
     def add_half_widths(verdicts: Sequence[_Verdicts], friction: np.ndarray, *,
-                        progress: Callable[[float], object] | None = None) -> None:
+                        progress: Callable[[float], object] | None = None, workers: int = 1
+                        ) -> None:
         """Window half-widths of the valid designs of ``verdicts`` (blocks of one problem)
         in one batch, so that the blocks share the window engine's work (0 for the
         invalid ones).  ``progress(units)``: called as the ranking advances, 2 units per
-        valid design in all."""
+        valid design in all; ``workers``: threads (``offset._half_width_arrays``)."""
         from .offset import _half_width_arrays
 
         if not verdicts:
@@ -374,7 +375,7 @@ class _Verdicts:
         O = np.concatenate([v.O[i] for v, i in zip(verdicts, idx)])
         hw_all = _half_width_arrays(v0.problem, H, O, np.ones(H.shape[0], dtype=bool),
                                     resolution_deg=v0.resolution_deg, friction=friction,
-                                    progress=progress)
+                                    progress=progress, workers=workers)
         a = 0
         for v, i in zip(verdicts, idx):
             hw = np.zeros(len(v))

@@ -54,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
                         "searching once reached (default: as wide as it finds)")
     p.add_argument("--no-rank", action="store_true",
                    help="skip the offset windows (faster); rank by margin_mm")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="sampler: threads that rank by window (default: the usable cores, "
+                        "at most 4; each takes its own memory)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.add_argument("-o", "--output", metavar="FILE", help="write all solutions to FILE (JSON)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -238,6 +241,12 @@ def _print_design(design) -> None:
           f"certified {'VALID' if c.valid else 'INVALID'}")
 
 
+def _workers(args: argparse.Namespace) -> int | None:
+    if args.workers is not None and args.workers < 1:
+        raise GripAlignError(f"--workers: must be >= 1, got {args.workers}")
+    return args.workers
+
+
 def _cmd_design(args: argparse.Namespace) -> int:
     if args.method == "sample":
         return _cmd_sample(args)
@@ -249,13 +258,15 @@ def _cmd_design(args: argparse.Namespace) -> int:
         raise GripAlignError(f"--k: must be >= 1, got {args.k}")
     if args.top < 0:
         raise GripAlignError(f"--top: must be >= 0, got {args.top}")
+    workers = _workers(args)
     if args.target_mm is not None and not args.target_mm > 0:
         raise GripAlignError(f"--target-mm: must be > 0 (mm), got {args.target_mm}")
     problem = load_problem(args.part)
     res = optimize_design(problem, target_mm=args.target_mm)
     sres = None
     if args.method == "both":
-        sres = sample_designs(problem, args.k, progress=False if args.no_progress else None)
+        sres = sample_designs(problem, args.k, progress=False if args.no_progress else None,
+                              workers=workers)
     if args.output and res.success:
         out = res.design.to_dict() if sres is None else \
             [res.design.to_dict()] + ([sres.best.to_dict()] if sres.best is not None else [])
@@ -339,9 +350,10 @@ def _cmd_sample(args: argparse.Namespace) -> int:
         raise GripAlignError(f"--k: must be >= 1, got {args.k}")
     if args.top < 0:
         raise GripAlignError(f"--top: must be >= 0, got {args.top}")
+    workers = _workers(args)
     problem = load_problem(args.part)
     res = sample_designs(problem, args.k, rank=not args.no_rank,
-                         progress=False if args.no_progress else None)
+                         progress=False if args.no_progress else None, workers=workers)
     if args.output:
         _write_json(args.output, [d.to_dict() for d in res.designs[:]])
     if args.json:

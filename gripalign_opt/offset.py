@@ -14,6 +14,9 @@ more than ranking their few dozen toppling pairs.
 from __future__ import annotations
 
 import math
+import os
+import threading
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Callable
 
@@ -40,7 +43,7 @@ _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on th
 #: A bisection of at most this many (design, lattice point) verdicts asks for all of them in
 #: one call (:meth:`_WindowEngine._bisect`): on a few designs a call's fixed cost dominates.
 _SPECULATE_KEYS = 72
-_X_CACHE_FLOATS = 8_000_000   # per side: 64 MB of cached chord ends
+_X_CACHE_FLOATS = 2_000_000   # per side: 16 MB of cached chord ends
 _CONTACT_BLOCK = 2_000_000     # floats per block of first-contact evaluations
 
 ALIGNED = "aligned"
@@ -452,6 +455,8 @@ def _path_lattice(js: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     window engine asks for a few offsets at a time, each for many designs)."""
     u, inv = np.unique(js, return_inverse=True)
     s, pj, ok = _path_s(u * LATTICE_MM)
+    if u.size == 1:   # the scan's usual case: read-only views of the one row
+        return tuple(np.broadcast_to(v, (js.size, v.shape[1])) for v in (s, pj, ok))
     return s[inv], pj[inv], ok[inv]
 
 
@@ -565,17 +570,18 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
 _DENSE_BYTES = 160 * 2**20
 #: (design, offset) verdicts per block of the window engine: its (M, K) path arrays are
 #: a few hundred bytes per row
-_EVAL_ROWS = 250_000
+_EVAL_ROWS = 100_000
 
 
 class _Cache:
     """Results keyed by (unique id, lattice index), for vectorised look-up.
 
-    With ``n_ids`` (ids are ``0 .. n_ids - 1``) the results sit in a dense block over the
-    lattice offsets asked so far, grown as needed, so a look-up is one index; when the
-    block would exceed ``_DENSE_BYTES`` (or without ``n_ids``) the keys are kept sorted
-    with a pointer into an append-only value store, so adding results never moves the
-    stored values.  Both forms compute the misses of a call in the same order (by id,
+    With ``n_ids`` (ids are ``0 .. n_ids - 1``) the results sit in a dense block of ids x
+    the lattice offsets asked so far (a column per offset, in the order first asked; a
+    table maps an offset to its column), grown as needed, so a look-up is two indexings;
+    when the block would exceed ``_DENSE_BYTES`` (or without ``n_ids``) the keys are kept
+    sorted with a pointer into an append-only value store, so adding results never moves
+    the stored values.  Both forms compute the misses of a call in the same order (by id,
     then offset) and return the same values.
     """
 
@@ -588,12 +594,16 @@ class _Cache:
         # at most this many entries are kept (the cache is emptied when a call would
         # exceed it); None: unbounded
         self.limit = limit
-        # dense form: values (n_ids * span, n_fields), filled (n_ids * span,), offsets
-        # j0 .. j0 + span - 1
+        # dense form: values (n_ids * cap, n_fields) and filled (n_ids * cap,) for ``cap``
+        # columns; column of offset j: _col[j - _j0] (-1: none yet); offset of column c:
+        # _j_of[c]
         self._n_ids = n_ids if limit is None else None
         self._vals: np.ndarray | None = None
         self._filled: np.ndarray | None = None
-        self._j0 = self._span = 0
+        self._col = np.empty(0, dtype=np.int64)
+        self._j0 = 0
+        self._j_of = np.empty(0, dtype=np.int64)
+        self._cap = 0
 
     @staticmethod
     def _key(ids: np.ndarray, js: np.ndarray) -> np.ndarray:
@@ -620,8 +630,10 @@ class _Cache:
     def get_at(self, ids: np.ndarray, js: np.ndarray, compute, col: int | None = None
                ) -> np.ndarray:
         """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``."""
-        if self._n_ids is not None and ids.size and self._cover(int(js.min()), int(js.max())):
-            return self._get_dense(ids, js, compute, col)
+        if self._n_ids is not None and ids.size:
+            cols = self._cover(js)
+            if cols is not None:
+                return self._get_dense(ids, js, cols, compute, col)
         key = self._key(ids, js)
         pos, hit = self._lookup(key)
         if not hit.all() and self.limit is not None and \
@@ -635,8 +647,15 @@ class _Cache:
             sel = np.flatnonzero(~hit)[first]
             vals = self._rows(compute(sel))
             m = vals.shape[0]
-            while self.n + m > self.store.shape[0]:
-                self.store = np.concatenate([self.store, np.empty_like(self.store)])
+            if self.n + m > self.store.shape[0]:
+                # double, but not past the bound (the store of a bounded cache is most of
+                # a ranking's memory)
+                size = max(self.n + m, 2 * self.store.shape[0])
+                if self.limit is not None:
+                    size = max(self.n + m, min(size, self.limit))
+                store = np.empty((size, self.n_fields))
+                store[:self.n] = self.store[:self.n]
+                self.store = store
             self.store[self.n:self.n + m] = vals
             keys = np.concatenate([self.keys, new])
             ptr = np.concatenate([self.ptr, self.n + np.arange(m)])
@@ -646,48 +665,55 @@ class _Cache:
             pos, hit = self._lookup(key)
         return self.store[self.ptr[pos]] if col is None else self.store[self.ptr[pos], col]
 
-    def _cover(self, j_lo: int, j_hi: int) -> bool:
-        """Make the dense block span offsets ``j_lo .. j_hi``; False (and the sorted form
-        from now on) if it would not fit."""
-        if self._vals is not None and self._j0 <= j_lo and j_hi < self._j0 + self._span:
-            return True
-        lo, hi = j_lo, j_hi
-        if self._vals is not None:
-            lo, hi = min(lo, self._j0), max(hi, self._j0 + self._span - 1)
-        cell = self._n_ids * (8 * self.n_fields + 1)
-        if cell * (hi - lo + 1) > _DENSE_BYTES:
-            self._to_sorted()
-            return False
-        if self._vals is not None:
-            # grow by half the span on the side that grows, if that fits, so that a scan
-            # outwards re-allocates rarely
-            pad = self._span // 2
-            plo = lo - (pad if j_lo < self._j0 else 0)
-            phi = hi + (pad if j_hi >= self._j0 + self._span else 0)
-            if cell * (phi - plo + 1) <= _DENSE_BYTES:
-                lo, hi = plo, phi
-        span = hi - lo + 1
-        vals = np.empty((self._n_ids, span, self.n_fields))
-        filled = np.zeros((self._n_ids, span), dtype=bool)
-        if self._vals is not None:
-            a = self._j0 - lo
-            vals[:, a:a + self._span] = self._vals.reshape(self._n_ids, self._span, -1)
-            filled[:, a:a + self._span] = self._filled.reshape(self._n_ids, self._span)
-        self._vals, self._filled = vals.reshape(-1, self.n_fields), filled.reshape(-1)
-        self._j0, self._span = lo, span
-        return True
+    def _cover(self, js: np.ndarray) -> np.ndarray | None:
+        """The dense block's columns of offsets ``js``, adding columns for new offsets;
+        None (and the sorted form from now on) if the block would not fit."""
+        j_lo, j_hi = int(js.min()), int(js.max())
+        if not self._col.size or j_lo < self._j0 or j_hi >= self._j0 + self._col.size:
+            lo = j_lo if not self._col.size else min(j_lo, self._j0)
+            hi = j_hi if not self._col.size else max(j_hi, self._j0 + self._col.size - 1)
+            table = np.full(hi - lo + 1, -1, dtype=np.int64)
+            if self._col.size:
+                table[self._j0 - lo:self._j0 - lo + self._col.size] = self._col
+            self._col, self._j0 = table, lo
+        cols = self._col[js - self._j0]
+        unseen = cols < 0
+        if not unseen.any():
+            return cols
+        new = np.unique(js[unseen])
+        n_cols = self._j_of.size + new.size
+        if n_cols > self._cap:
+            cell = self._n_ids * (8 * self.n_fields + 1)
+            cap = max(n_cols, 2 * self._cap, 16)
+            if cell * cap > _DENSE_BYTES:
+                cap = n_cols
+            if cell * cap > _DENSE_BYTES:
+                self._to_sorted()
+                return None
+            vals = np.empty((self._n_ids, cap, self.n_fields))
+            filled = np.zeros((self._n_ids, cap), dtype=bool)
+            if self._vals is not None:
+                vals[:, :self._cap] = self._vals.reshape(self._n_ids, self._cap, -1)
+                filled[:, :self._cap] = self._filled.reshape(self._n_ids, self._cap)
+            self._vals, self._filled = vals.reshape(-1, self.n_fields), filled.reshape(-1)
+            self._cap = cap
+        self._col[new - self._j0] = self._j_of.size + np.arange(new.size)
+        self._j_of = np.concatenate([self._j_of, new])
+        return self._col[js - self._j0]
 
-    def _get_dense(self, ids: np.ndarray, js: np.ndarray, compute, col: int | None
-                   ) -> np.ndarray:
-        flat = ids.astype(np.int64) * self._span + (js.astype(np.int64) - self._j0)
+    def _get_dense(self, ids: np.ndarray, js: np.ndarray, cols: np.ndarray, compute,
+                   col: int | None) -> np.ndarray:
+        flat = ids.astype(np.int64) * self._cap + cols
         have = self._filled[flat]
         if not have.all():
             miss = np.flatnonzero(~have)
-            new, first = np.unique(flat[miss], return_index=True)
-            # compute asks other caches, never this one (flat holds this span)
-            self._vals[new] = self._rows(compute(miss[first]))
-            self._filled[new] = True
-            self.n += new.size
+            # the misses by (id, offset), as the sorted form computes them
+            _, first = np.unique(self._key(ids[miss], js[miss]), return_index=True)
+            sel = miss[first]
+            # compute asks other caches, never this one (flat holds this layout)
+            self._vals[flat[sel]] = self._rows(compute(sel))
+            self._filled[flat[sel]] = True
+            self.n += sel.size
         return self._vals[flat] if col is None else self._vals[flat, col]
 
     def _to_sorted(self) -> None:
@@ -696,11 +722,13 @@ class _Cache:
         if self._vals is None:
             return
         cells = np.flatnonzero(self._filled)
-        ids, cols = np.divmod(cells, self._span)
-        self.keys = self._key(ids, cols + self._j0)   # ascending
+        ids, cols = np.divmod(cells, self._cap)
+        key = self._key(ids, self._j_of[cols])
+        order = np.argsort(key, kind="stable")
+        self.keys = key[order]
         m = cells.size
         self.store = np.empty((max(1024, m), self.n_fields))
-        self.store[:m] = self._vals[cells]
+        self.store[:m] = self._vals[cells[order]]
         self.ptr = np.arange(m, dtype=np.int64)
         self.n = m
         self._vals = self._filled = None
@@ -712,6 +740,7 @@ class _WindowEngine:
     def __init__(self, problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray,
                  resolution_deg: float, friction: np.ndarray, continuation: bool = True):
         self.problem, self.fr = problem, friction
+        self.stop: threading.Event | None = None   # set: the next evaluation raises _Stopped
         self.mu_t = np.unique(friction[:, 1])
         self.continuation = bool(continuation)
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
@@ -776,10 +805,17 @@ class _WindowEngine:
         lattice offsets ``js`` (same shape), in blocks of ``_EVAL_ROWS``: the caches are
         shared, the temporaries bounded."""
         if rows.size <= _EVAL_ROWS:
+            self._check_stop()
             return self._evaluate(rows, js)
-        parts = [self._evaluate(rows[a:a + _EVAL_ROWS], js[a:a + _EVAL_ROWS])
-                 for a in range(0, rows.size, _EVAL_ROWS)]
+        parts = []
+        for a in range(0, rows.size, _EVAL_ROWS):
+            self._check_stop()
+            parts.append(self._evaluate(rows[a:a + _EVAL_ROWS], js[a:a + _EVAL_ROWS]))
         return tuple(np.concatenate(x) for x in zip(*parts))
+
+    def _check_stop(self) -> None:
+        if self.stop is not None and self.stop.is_set():
+            raise _Stopped
 
     def _evaluate(self, rows: np.ndarray, js: np.ndarray):
         p, th, fr = self.problem, self.theta, self.fr
@@ -875,7 +911,14 @@ class _WindowEngine:
         return lambda i, d: self._contacts(side, i, d)
 
     def aligned(self, rows: np.ndarray, js: np.ndarray) -> np.ndarray:
-        return self.evaluate(rows, js)[0] == _CODE[ALIGNED]
+        """Whether designs ``rows`` are aligned at lattice offsets ``js``, bool, in blocks
+        (only the verdicts are kept: the memory of a large scan)."""
+        out = np.empty(rows.size, dtype=bool)
+        for a in range(0, rows.size, _EVAL_ROWS):
+            self._check_stop()
+            out[a:a + _EVAL_ROWS] = self._evaluate(rows[a:a + _EVAL_ROWS],
+                                                   js[a:a + _EVAL_ROWS])[0] == _CODE[ALIGNED]
+        return out
 
     def windows(self, max_mm: float, rows: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray]:
@@ -1093,20 +1136,83 @@ def _window_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: 
                          continuation).windows(max_mm)
 
 
+class _Stopped(Exception):
+    """A window engine was asked to stop (another worker was interrupted)."""
+
+
+#: Designs per worker below which the half-widths are found in the calling thread
+_PARALLEL_MIN = 20_000
+
+
+def _default_workers() -> int:
+    """Worker threads of a ranking by default: the usable cores, at most 4 (each worker
+    keeps its own window engine, about 0.6 GB for a million designs)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:   # not on Linux
+        n = os.cpu_count() or 1
+    return max(1, min(4, n))
+
+
 def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
                        closure_ok: np.ndarray, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
                        friction: np.ndarray | None = None, max_mm: float | None = None,
-                       progress: Callable[[float], object] | None = None) -> np.ndarray:
+                       progress: Callable[[float], object] | None = None, workers: int = 1
+                       ) -> np.ndarray:
     """Window half-widths (mm) of designs given as arrays: ``max(0, min(-lo, hi))`` of
     :func:`_window_arrays`, computed without scanning the farther end; ``progress`` as in
-    :meth:`_WindowEngine.half_widths`."""
+    :meth:`_WindowEngine.half_widths`.
+
+    ``workers`` > 1: the designs are split by their A' height into that many groups of
+    about equal size, each ranked by its own engine in a thread (numpy releases the GIL
+    in its loops).  Each design's half-width depends on that design only, so the numbers
+    are those of one engine; a group shares its caches within itself only (designs with
+    one A' height share toppling pairs, B' contacts and paths).
+    """
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
         max_mm = _default_reach_mm(problem)
-    if H0.shape[0] == 0:
+    N = H0.shape[0]
+    if N == 0:
         return np.zeros(0)
-    return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(
-        max_mm, progress=progress)
+    workers = max(1, min(int(workers), N // _PARALLEL_MIN))
+    if workers == 1:
+        return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(
+            max_mm, progress=progress)
+    # A' heights to groups, the largest first onto the least loaded group
+    uh, inv, count = np.unique(H0[:, 1], return_inverse=True, return_counts=True)
+    group_of = np.zeros(uh.size, dtype=int)
+    load = np.zeros(workers, dtype=np.int64)
+    for u in np.argsort(-count, kind="stable"):
+        g = int(np.argmin(load))
+        group_of[u] = g
+        load[g] += count[u]
+    groups = [np.flatnonzero(group_of[inv.reshape(-1)] == g) for g in range(workers)]
+    lock = threading.Lock()
+
+    def tick(units: float) -> None:
+        with lock:
+            progress(units)
+
+    stop = threading.Event()
+
+    def run(rows: np.ndarray) -> np.ndarray:
+        eng = _WindowEngine(problem, H0[rows], O[rows], closure_ok[rows], resolution_deg, fr)
+        eng.stop = stop
+        return eng.half_widths(max_mm, progress=None if progress is None else tick)
+
+    hw = np.zeros(N)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(run, rows) for rows in groups]
+        try:
+            wait(futures, return_when=FIRST_EXCEPTION)
+            for rows, f in zip(groups, futures):
+                hw[rows] = f.result()
+        except BaseException:
+            # Ctrl-C here or a worker's error: the other workers stop at their next block
+            stop.set()
+            raise
+    return hw
 
 
 def offset_response(problem: Problem, design: Design, delta: float, *,

@@ -28,7 +28,7 @@ import numpy as np
 from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
                           _closure_arrays, _closure_columns, _heights_offsets, _judge,
                           _pair_conditions, _PAIR_CONDITIONS, _Verdicts, _wrench_columns)
-from .offset import theta_grid
+from .offset import _default_workers, theta_grid
 from .design import Contact, Design
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices, theta_T, vertex_functions, visible_edges
@@ -354,11 +354,13 @@ _FILL_BLOCK = 512       # designs whose full windows one batch finds when iterat
 
 def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray, *,
                      window: bool, resolution_deg: float, friction: np.ndarray,
-                     bar=None, memo: _SearchMemo | None = None) -> list[_Verdicts]:
+                     bar=None, memo: _SearchMemo | None = None, workers: int = 1
+                     ) -> list[_Verdicts]:
     """The one judge on every sampled solution, in blocks: the certificate's conditions
     (:func:`~gripalign_opt.certificate._judge`, what :func:`certify_many` runs) and, with
     ``window``, the offset windows.  ``memo``: the conditions the search evaluated
-    already.  Returns one :class:`_Verdicts` per block."""
+    already; ``workers``: threads that find the windows.  Returns one :class:`_Verdicts`
+    per block."""
     out = []
     theta = theta_grid(problem.theta_d, resolution_deg)
     for a in range(0, sols.shape[0], _JUDGE_CHUNK):
@@ -372,7 +374,8 @@ def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray
         if bar:
             bar.update(block.shape[0])
     if window:  # ranking needs the half-widths; full windows are found on access
-        _Verdicts.add_half_widths(out, friction, progress=bar.update if bar else None)
+        _Verdicts.add_half_widths(out, friction, progress=bar.update if bar else None,
+                                  workers=workers)
     return out
 
 
@@ -479,7 +482,7 @@ def _rank_order(half_width_mm: np.ndarray, margin_mm: np.ndarray, closure_margin
 
 def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast",
                    rank: bool = True, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
-                   progress: bool | None = None) -> SampleResult:
+                   progress: bool | None = None, workers: int | None = None) -> SampleResult:
     """The paper's exhaustive sampler: every sampled four-tip combination that works.
 
     Parameters
@@ -496,6 +499,11 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
         Theta step of the checks (deg).
     progress : bool, optional
         Show a progress bar (tqdm); default: when stderr is a terminal.
+    workers : int, optional
+        Threads that rank by window (``rank=True``), each with its own share of the
+        designs and its own caches; default: the usable cores, at most 4.  The ranking is
+        the same for any number; more threads take more memory (about 0.6 GB per worker
+        for a million solutions).  Runs of fewer than 40 000 solutions use one.
 
     Returns
     -------
@@ -515,6 +523,10 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
         raise GripAlignError(f"implementation: must be 'fast' or 'naive', got {implementation!r}")
     if not resolution_deg > 0:
         raise GripAlignError(f"resolution_deg: must be > 0, got {resolution_deg}")
+    if workers is None:
+        workers = _default_workers()
+    elif isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise GripAlignError(f"workers: must be a positive integer, got {workers!r}")
     t0 = time.perf_counter()
     pts = sample_points(problem, k)
     theta = theta_grid(problem.theta_d, resolution_deg)
@@ -543,7 +555,8 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     if sols.shape[0] and not interrupted:
         kw = {"resolution_deg": resolution_deg, "friction": fr, "memo": memo}
         try:
-            verdicts = _judge_solutions(problem, pts, sols, window=rank, bar=bar, **kw)
+            verdicts = _judge_solutions(problem, pts, sols, window=rank, bar=bar,
+                                        workers=int(workers), **kw)
         except KeyboardInterrupt:
             interrupted = True
             verdicts = _judge_solutions(problem, pts, sols, window=False, **kw)

@@ -454,11 +454,13 @@ class RollingTable:
         inside = (d_A_prime >= 0) & (d_A_prime <= self.h_max)
         if not prune:
             inside = np.zeros(it.shape, dtype=bool)
-        sel = ~d & inside
-        if np.any(sel):
-            j, e, h = self.idx[it[sel]], edge[sel], d_A_prime[sel]
-            lo[sel] = np.where(self.bad[j, e], _INF, self.lo.max(j, e, h))
-            hi[sel] = -self.hi.max(j, e, h, negate=True)
+        sel = np.flatnonzero(~d & inside)
+        if sel.size:
+            # flat (angle, edge) rows: 2-D fancy indexing costs several times more
+            r = self.idx[it.reshape(-1)[sel]] * self.problem.n + edge.reshape(-1)[sel]
+            h = d_A_prime.reshape(-1)[sel]
+            lo.reshape(-1)[sel] = np.where(self.bad.reshape(-1)[r], _INF, self.lo.max(r, h))
+            hi.reshape(-1)[sel] = -self.hi.max(r, h, negate=True)
         sel = np.flatnonzero(~d & ~inside)
         l0, l1, h0, h1 = self.full
         step = max(1, 4_000_000 // max(1, l0.shape[-1]))
@@ -482,9 +484,9 @@ class _Ragged:
         self.c1 = c1.reshape(T * E, K)[fin]
         self.E = E
 
-    def max(self, j: np.ndarray, e: np.ndarray, h: np.ndarray, *, negate: bool = False
-            ) -> np.ndarray:
-        r = j * self.E + e
+    def max(self, r: np.ndarray, h: np.ndarray, *, negate: bool = False) -> np.ndarray:
+        """The max of the lines of flat rows ``r = j * E + e`` (angle row j, edge e) at
+        ``h`` (-inf: no line); ``negate``: of the lines negated."""
         n = self.count[r]
         out = np.full(r.shape, -_INF)
         has = n > 0

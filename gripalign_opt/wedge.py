@@ -246,10 +246,19 @@ def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.n
     if friction is None:
         f = problem.friction
         return np.array([[f.mu_s_max, f.mu_t_max]])
-    fr = np.unique(np.atleast_2d(np.asarray(friction, dtype=float)), axis=0)
-    keep = [r for r in range(fr.shape[0])
-            if not np.any(np.all(fr >= fr[r], axis=1) & np.any(fr > fr[r], axis=1))]
-    return fr[keep]
+    fr = np.atleast_2d(np.asarray(friction, dtype=float))
+    key = (fr.shape, fr.tobytes())
+    if key not in _MAXIMAL:    # asked once per batch of pairs: worth keeping
+        if len(_MAXIMAL) > 64:
+            _MAXIMAL.clear()
+        u = np.unique(fr, axis=0)
+        keep = [r for r in range(u.shape[0])
+                if not np.any(np.all(u >= u[r], axis=1) & np.any(u > u[r], axis=1))]
+        _MAXIMAL[key] = u[keep]
+    return _MAXIMAL[key].copy()
+
+
+_MAXIMAL: dict = {}
 
 
 def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: np.ndarray,
@@ -258,8 +267,11 @@ def _geometry(problem: Problem, theta: np.ndarray, d_A: np.ndarray, d_A_prime: n
     ``chords``: A's ``(edge, x)`` when the caller has them
     (:func:`~gripalign_opt.geometry._right_chords`)."""
     e, xA = _right_chords(problem, theta, d_A) if chords is None else chords
-    xi = theta[None, :] + problem.psi[np.maximum(e, 0)]
-    nA = (-np.sin(xi), np.cos(xi))                   # inward normal of a ccw polygon's edge
+    # the inward normal of A's edge (ccw polygon) at theta + psi_e: its sine and cosine
+    # per (edge, angle), gathered (the same numbers as on the (N, T) angles, n T of them)
+    xi = theta[None, :] + problem.psi[:, None]
+    at = np.maximum(e, 0) * theta.size + np.arange(theta.size)[None, :]
+    nA = (-np.sin(xi).reshape(-1)[at], np.cos(xi).reshape(-1)[at])
     qA = (xA, np.broadcast_to(d_A[:, None], e.shape))
     phi = problem.omega + theta[None, :]             # direction of P -> v_n
     hp = d_A_prime[:, None]

@@ -351,7 +351,8 @@ def test_design_both_compare_and_map(capsys, reuse_optimize):
 
 
 @pytest.mark.parametrize("argv", [["design", "--k", "0"], ["design", "nope"],
-                                  ["design", "--top", "-1"], ["design", "--target-mm", "0"]])
+                                  ["design", "--top", "-1"], ["design", "--target-mm", "0"],
+                                  ["design", "--method", "sample", "--workers", "0"]])
 def test_design_bad_input_exits_2(argv, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()

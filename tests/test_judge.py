@@ -19,6 +19,7 @@ from gripalign_opt.geometry import chord_grid
 from gripalign_opt.toppling import (RollingTable, _det_cols, _mode_wrenches, theta_E,
                                     theta_E_many, toppling_slacks, toppling_slacks_grid)
 import gripalign_opt.sampler as S
+from gripalign_opt.errors import GripAlignError
 
 ROLES = ("A", "A_prime", "B", "B_prime")
 
@@ -410,6 +411,61 @@ def test_half_width_progress_counts_two_units_per_design():
     hw = _engine(p, ds).half_widths(3.0, progress=units.append)
     assert np.array_equal(hw, _engine(p, ds).half_widths(3.0))
     assert sum(units) == pytest.approx(2 * len(ds)) and len(units) > 4
+
+
+def test_ranking_in_worker_threads_is_the_ranking(monkeypatch):
+    """Split by A' height over worker threads (each with its own engine), the half-widths
+    and the ranked order are those of one engine; the progress units add up."""
+    import gripalign_opt.offset as OF
+
+    p = load_problem("lever")
+    one = S.sample_designs(p, 5, progress=False, workers=1)
+    n = len(one.designs)
+    monkeypatch.setattr(OF, "_PARALLEL_MIN", n // 3)   # three groups
+    three = S.sample_designs(p, 5, progress=False, workers=3)
+    assert n > 500
+    assert np.array_equal(one.designs.half_width_mm, three.designs.half_width_mm)
+    assert np.array_equal(one.designs.tip_indices(), three.designs.tip_indices())
+    H, O = one.designs.arrays()
+    units: list[float] = []
+    hw = OF._half_width_arrays(p, H, O, np.ones(n, dtype=bool), workers=3,
+                               progress=units.append)
+    assert np.array_equal(np.sort(hw)[::-1], one.designs.half_width_mm)
+    assert sum(units) == pytest.approx(2 * n)
+
+
+def test_a_stopped_worker_stops_the_others(monkeypatch):
+    """A worker that fails (as Ctrl-C does in the waiting thread) stops the other engines
+    at their next block: the error comes out, and no worker keeps running."""
+    import threading
+
+    import gripalign_opt.offset as OF
+
+    p = load_problem("lever")
+    H, O = S.sample_designs(p, 5, rank=False, progress=False).designs.arrays()
+    monkeypatch.setattr(OF, "_PARALLEL_MIN", len(H) // 2)
+    monkeypatch.setattr(OF, "_EVAL_ROWS", 64)
+    calls = []
+    real = OF._WindowEngine._evaluate
+
+    def evaluate(self, rows, js):
+        calls.append(threading.get_ident())
+        if len(calls) == 40:
+            raise KeyboardInterrupt
+        return real(self, rows, js)
+    monkeypatch.setattr(OF._WindowEngine, "_evaluate", evaluate)
+    before = threading.active_count()
+    with pytest.raises(KeyboardInterrupt):
+        OF._half_width_arrays(p, H, O, np.ones(len(H), dtype=bool), workers=2)
+    assert len(set(calls)) == 2 and threading.active_count() == before
+    n = len(calls)
+    assert n < 60   # the other worker stopped within a block or so
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+def test_sampler_workers_must_be_a_positive_integer(bad):
+    with pytest.raises(GripAlignError, match="workers"):
+        S.sample_designs(load_problem("fig11"), 3, workers=bad, progress=False)
 
 
 def test_speculative_bisection_is_the_bisection(monkeypatch):
