@@ -93,7 +93,8 @@ class _Phases:
                 setattr(sampler, name, f)
 
 
-def _timed(problem: Any, k: int, implementation: str, rank: bool) -> tuple[Any, dict[str, float]]:
+def _timed(problem: Any, k: int, implementation: str, rank: bool, workers: int | None = None
+           ) -> tuple[Any, dict[str, float]]:
     """One call of ``sample_designs``; total time and its phases (s)."""
     from .sampler import sample_designs
 
@@ -101,7 +102,7 @@ def _timed(problem: Any, k: int, implementation: str, rank: bool) -> tuple[Any, 
     with ph.patch():
         t0 = time.perf_counter()
         res = sample_designs(problem, k, implementation=implementation, rank=rank,
-                             progress=False)
+                             progress=False, workers=workers)
         total = time.perf_counter() - t0
     t = {"total": total, "search": ph.t.get("search", math.nan),
          "certify": ph.t.get("certify", 0.0)}
@@ -282,7 +283,7 @@ def _child(spec: dict[str, Any]) -> dict[str, Any]:
                            "rss_source": "VmHWM" if key == "hwm_mb" else "ru_maxrss",
                            "baseline": base, "baseline_mb": base[key]}
     try:
-        res, t = _timed(p, k, "fast", rank)
+        res, t = _timed(p, k, "fast", rank, spec.get("workers"))
     except MemoryError:
         out["error"] = "out of memory (the child's address-space limit)"
         return out
@@ -456,10 +457,15 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     k_big = max(ks)
     say(f"2. fast sampler: time and peak memory, fig11 at k = {', '.join(map(str, ks))}; "
         f"{big_part} at k = {k_big}")
+    from .offset import _default_workers
+
+    n_workers = _default_workers()
     say("  each run in its own fresh subprocess (1 run per case): rank=False ('search'), then "
         "rank=True; ranking = rank=True minus rank=False; baseline = peak RSS after imports and "
         f"loading the part; rank=True is tried unless its predicted peak memory exceeds "
-        f"{RANK_MEM_FRACTION:.0%} of the RAM, and stopped after {RANK_LIMIT_S:.0f} s of ranking")
+        f"{RANK_MEM_FRACTION:.0%} of the RAM, and stopped after {RANK_LIMIT_S:.0f} s of ranking; "
+        f"rank=True ranks in the default {n_workers} worker thread(s) (the usable cores, at "
+        "most 4; runs of fewer than 40 000 solutions in one)")
     ram = _ram_mb()
     as_limit = int(ram * CHILD_MEM_FRACTION * 2**20) if math.isfinite(ram) else None
     cases = [("fig11", k) for k in ks] + [(big_part, k_big)]
@@ -548,6 +554,19 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         dom = max(parts, key=lambda kk: parts[kk] if parts[kk] == parts[kk] else -1)
         say(f"  dominant phase there: {dom} ({parts[dom]:.1f} s of "
             f"{sum(v for v in parts.values() if v == v):.1f} s)")
+        if big["ranked"] and n_workers > 1:
+            # the same run ranked in one thread: what the threads buy on this machine
+            s1 = _run_child({"part": big_part, "k": big["k"], "as_limit_bytes": as_limit,
+                             "rank": True, "workers": 1},
+                            timeout=RANK_LIMIT_S + big["t_search"]["total"] + 30.0)
+            if "error" in s1:
+                say(f"  rank=True in one thread: {s1['error']}")
+            else:
+                big["t_rank_one_thread"] = s1["t"]["total"]
+                big["peak_rank_one_thread_mb"] = s1["peak_mb"]
+                say(f"  the same rank=True run in one thread: {s1['t']['total']:.1f} s, peak "
+                    f"RSS {s1['peak_mb'] / 1024:.2f} GB (in {n_workers} threads: "
+                    f"{big['total_s']:.1f} s, {s1['t']['total'] / big['total_s']:.2f}x faster)")
 
     # ------------------------------------------------------------------ 3. growth
     say("")

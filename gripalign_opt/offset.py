@@ -1206,6 +1206,9 @@ def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
         futures = [pool.submit(run, rows) for rows in groups]
         try:
             wait(futures, return_when=FIRST_EXCEPTION)
+            for f in futures:   # an error first, not after waiting for the others
+                if f.done() and f.exception() is not None:
+                    raise f.exception()
             for rows, f in zip(groups, futures):
                 hw[rows] = f.result()
         except BaseException:

@@ -435,8 +435,9 @@ def test_ranking_in_worker_threads_is_the_ranking(monkeypatch):
 
 
 def test_a_stopped_worker_stops_the_others(monkeypatch):
-    """A worker that fails (as Ctrl-C does in the waiting thread) stops the other engines
-    at their next block: the error comes out, and no worker keeps running."""
+    """A worker that fails (as Ctrl-C does in the waiting thread) stops the other engine at
+    its next block: the error comes out, the other worker ends by the stop (not by
+    finishing its ranking), and no thread is left running."""
     import threading
 
     import gripalign_opt.offset as OF
@@ -444,22 +445,29 @@ def test_a_stopped_worker_stops_the_others(monkeypatch):
     p = load_problem("lever")
     H, O = S.sample_designs(p, 5, rank=False, progress=False).designs.arrays()
     monkeypatch.setattr(OF, "_PARALLEL_MIN", len(H) // 2)
-    monkeypatch.setattr(OF, "_EVAL_ROWS", 64)
-    calls = []
-    real = OF._WindowEngine._evaluate
+    monkeypatch.setattr(OF, "_EVAL_ROWS", 32)   # a few hundred blocks per worker
+    calls, stopped = [], []
+    real_evaluate, real_check = OF._WindowEngine._evaluate, OF._WindowEngine._check_stop
 
     def evaluate(self, rows, js):
         calls.append(threading.get_ident())
-        if len(calls) == 40:
+        if len(calls) == 20:
             raise KeyboardInterrupt
-        return real(self, rows, js)
+        return real_evaluate(self, rows, js)
+
+    def check(self):
+        try:
+            real_check(self)
+        except OF._Stopped:
+            stopped.append(threading.get_ident())
+            raise
     monkeypatch.setattr(OF._WindowEngine, "_evaluate", evaluate)
+    monkeypatch.setattr(OF._WindowEngine, "_check_stop", check)
     before = threading.active_count()
     with pytest.raises(KeyboardInterrupt):
         OF._half_width_arrays(p, H, O, np.ones(len(H), dtype=bool), workers=2)
-    assert len(set(calls)) == 2 and threading.active_count() == before
-    n = len(calls)
-    assert n < 60   # the other worker stopped within a block or so
+    assert threading.active_count() == before
+    assert len(set(calls)) == 2 and len(stopped) == 1 and stopped[0] != calls[19]
 
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
