@@ -833,10 +833,8 @@ class _WindowEngine:
         if go.size:
             r = rows[go]
             s, pj, ok = _path_lattice(js[go])
-            K = s.shape[1]
-            tB = self._bc.get(np.repeat(self.bid[r], K), pj.ravel(), self._contact_fn("right"), 1)
-            tBp = self._bpc.get(np.repeat(self.bpid[r], K), pj.ravel(), self._contact_fn("left"),
-                                1)
+            tB = self._path_angles(self._bc, "right", self.bid[r], js[go], pj)
+            tBp = self._path_angles(self._bpc, "left", self.bpid[r], js[go], pj)
             w = who[go]
             t1 = np.empty((go.size, 2))
             for side in (0, 1):
@@ -844,14 +842,26 @@ class _WindowEngine:
                 if m.any():
                     t1[m] = self._t1c[side].get(self.it1[r[m], side], js[go][m],
                                                 self._t1_fn(side))
-            c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB.reshape(-1, K),
-                                     tBp.reshape(-1, K), w, self.H0[r], self.mu_t,
+            c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB, tBp, w, self.H0[r],
+                                     self.mu_t,
                                      (t1[:, 0].astype(int), t1[:, 1].astype(int)),
                                      self._path2_fn(r, js[go], w, pj))
             keep = self.closure_ok[r] | (c2 != _CODE[ALIGNED])
             code[go] = np.where(keep, c2, code[go])
             final[go] = np.where(keep, f2, final[go])
         return code, final, who
+
+    def _path_angles(self, cache: _Cache, side: str, ids: np.ndarray, js: np.ndarray,
+                     pj: np.ndarray) -> np.ndarray:
+        """First-contact angles (rad) along the paths of rows with fixturing combinations
+        ``ids`` at offsets ``js`` (path points ``pj``, (M, K)): looked up once per distinct
+        (combination, offset), which many designs share."""
+        K = pj.shape[1]
+        j0 = int(js.min()) if js.size else 0
+        key = ids.astype(np.int64) * (int(js.max()) - j0 + 1 if js.size else 1) + (js - j0)
+        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        th = cache.get(np.repeat(ids[first], K), pj[first].ravel(), self._contact_fn(side), 1)
+        return th.reshape(-1, K)[inv.reshape(-1)]
 
     def _path2_fn(self, r: np.ndarray, js: np.ndarray, who: np.ndarray, pj: np.ndarray):
         """Path 2 of designs ``r`` at lattice offsets ``js`` (F: B where ``who`` is 0; path
