@@ -1156,7 +1156,8 @@ _PARALLEL_MIN = 20_000
 
 def _default_workers() -> int:
     """Worker threads of a ranking by default: the usable cores, at most 4 (each worker
-    keeps its own window engine, about 0.6 GB for a million designs)."""
+    keeps its own window engine: about 0.7 GB each for two workers on 1.7 million
+    designs)."""
     try:
         n = len(os.sched_getaffinity(0))
     except AttributeError:   # not on Linux

@@ -502,8 +502,9 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     workers : int, optional
         Threads that rank by window (``rank=True``), each with its own share of the
         designs and its own caches; default: the usable cores, at most 4.  The ranking is
-        the same for any number; more threads take more memory (about 0.6 GB per worker
-        for a million solutions).  Runs of fewer than 40 000 solutions use one.
+        the same for any number; more threads take more memory (about 0.7 GB per worker
+        for the 1.7 million solutions of many_vertices at k = 40, two workers).  Runs of
+        fewer than 40 000 solutions use one.
 
     Returns
     -------
