@@ -804,14 +804,15 @@ class _WindowEngine:
         """Outcome codes, final angles (rad) and first contacts of designs ``rows`` at
         lattice offsets ``js`` (same shape), in blocks of ``_EVAL_ROWS``: the caches are
         shared, the temporaries bounded."""
-        if rows.size <= _EVAL_ROWS:
+        parts = [res for _, res in self._blocks(rows, js)]
+        return parts[0] if len(parts) == 1 else tuple(np.concatenate(x) for x in zip(*parts))
+
+    def _blocks(self, rows: np.ndarray, js: np.ndarray):
+        """``(start, _evaluate of the block)`` for blocks of ``_EVAL_ROWS`` verdicts (one
+        block when there are none), checking for a stop before each."""
+        for a in range(0, max(rows.size, 1), _EVAL_ROWS):
             self._check_stop()
-            return self._evaluate(rows, js)
-        parts = []
-        for a in range(0, rows.size, _EVAL_ROWS):
-            self._check_stop()
-            parts.append(self._evaluate(rows[a:a + _EVAL_ROWS], js[a:a + _EVAL_ROWS]))
-        return tuple(np.concatenate(x) for x in zip(*parts))
+            yield a, self._evaluate(rows[a:a + _EVAL_ROWS], js[a:a + _EVAL_ROWS])
 
     def _check_stop(self) -> None:
         if self.stop is not None and self.stop.is_set():
@@ -904,15 +905,14 @@ class _WindowEngine:
             u = (self.t1r if side == 0 else self.t1l)[i]
             comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
             hs = self.hr if side == 0 else self.hl
-            s, pj, ok = _path_lattice(np.rint(d / LATTICE_MM).astype(np.int64))
-            K = s.shape[1]
-            cache = self._bc if side == 0 else self._bpc
-            th = cache.get(np.repeat(u[:, 1], K), pj.ravel(),
-                           self._contact_fn("right" if side == 0 else "left"), 1)
+            jd = np.rint(d / LATTICE_MM).astype(np.int64)
+            s, pj, ok = _path_lattice(jd)
+            th = self._path_angles(self._bc if side == 0 else self._bpc,
+                                   "right" if side == 0 else "left", u[:, 1], jd, pj)
             pr = self.up[u[:, 0]]
             points = None if self._e1 is None else \
                 self._points(self._e1[side], i * _N_STRIDES + _stride_code(d), pj)
-            return _t1(self.problem, th.reshape(-1, K), s, ok, d, pr[:, 0], pr[:, 1],
+            return _t1(self.problem, th, s, ok, d, pr[:, 0], pr[:, 1],
                        hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t,
                        points)
         return compute
@@ -924,10 +924,8 @@ class _WindowEngine:
         """Whether designs ``rows`` are aligned at lattice offsets ``js``, bool, in blocks
         (only the verdicts are kept: the memory of a large scan)."""
         out = np.empty(rows.size, dtype=bool)
-        for a in range(0, rows.size, _EVAL_ROWS):
-            self._check_stop()
-            out[a:a + _EVAL_ROWS] = self._evaluate(rows[a:a + _EVAL_ROWS],
-                                                   js[a:a + _EVAL_ROWS])[0] == _CODE[ALIGNED]
+        for a, (code, _, _) in self._blocks(rows, js):
+            out[a:a + code.size] = code == _CODE[ALIGNED]
         return out
 
     def windows(self, max_mm: float, rows: np.ndarray | None = None
