@@ -457,15 +457,16 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     k_big = max(ks)
     say(f"2. fast sampler: time and peak memory, fig11 at k = {', '.join(map(str, ks))}; "
         f"{big_part} at k = {k_big}")
-    from .offset import _default_workers
+    from ._threads import default_workers
 
-    n_workers = _default_workers()
+    n_workers = default_workers()
     say("  each run in its own fresh subprocess (1 run per case): rank=False ('search'), then "
         "rank=True; ranking = rank=True minus rank=False; baseline = peak RSS after imports and "
         f"loading the part; rank=True is tried unless its predicted peak memory exceeds "
         f"{RANK_MEM_FRACTION:.0%} of the RAM, and stopped after {RANK_LIMIT_S:.0f} s of ranking; "
-        f"rank=True ranks in the default {n_workers} worker thread(s) (the usable cores, at "
-        "most 4; runs of fewer than 40 000 solutions in one)")
+        f"the search, the certificate and the ranking use the default {n_workers} worker "
+        "thread(s) (the usable cores, at most 4; rankings of fewer than 40 000 solutions "
+        "use one)")
     ram = _ram_mb()
     as_limit = int(ram * CHILD_MEM_FRACTION * 2**20) if math.isfinite(ram) else None
     cases = [("fig11", k) for k in ks] + [(big_part, k_big)]

@@ -13,7 +13,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ._distinct import distinct_rows
+from ._distinct import distinct_rows, sorted_unique
+from ._threads import thread_map
 from .accessibility import _rate, gap
 from .design import ROLES, Design
 from .errors import GripAlignError
@@ -123,14 +124,14 @@ _PAIR_CONDITIONS = ("pushing phase", "theta_d < theta_T", "theta_d < theta_E", "
 
 
 def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: np.ndarray,
-                     friction: np.ndarray, *, screen: bool = False
+                     friction: np.ndarray, *, screen: bool = False, workers: int = 1
                      ) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
     """Conditions of the toppling pair (A, A') for N pairs: name -> (slack, theta_deg).
 
     Slacks in the units of the certificate (mm, deg for the critical angles, part weights
     for the wedge (15w)).  With ``screen`` (the sampler's search) the wedge, the costliest,
     is evaluated only for pairs that pass every other condition; the rest get NaN there
-    (they fail anyway).
+    (they fail anyway).  ``workers``: threads for the blocks of pairs.
     """
     N = dA.size
     td = problem.theta_d
@@ -156,13 +157,14 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
         acc[key][0][rows] = v[np.arange(rows.size), j]
         acc[key][1][rows] = np.degrees(theta[j])
 
-    for a in range(0, N, chunk):
+    def topple(a: int) -> None:   # blocks of pairs write their own rows
         rows = np.arange(a, min(N, a + chunk))
         tr = _toppling_slacks_on(problem, theta, dA[rows], dAp[rows], friction,
                                  e_u[at_u[rows]])
         tr["sAp"] = Vn[None, :] - dAp[rows, None]
         for key in ("s15", "s16", "sAp"):
             worst(key, tr[key], rows)
+    thread_map(topple, range(0, N, chunk), workers)
     out["toppling (15)"] = acc["s15"]
     out["toppling (16)"] = acc["s16"]
     out["A' on e_n"] = acc["sAp"]
@@ -173,11 +175,12 @@ def _pair_conditions(problem: Problem, dA: np.ndarray, dAp: np.ndarray, theta: n
         for name in (n for n in _PAIR_CONDITIONS if n != WEDGE):
             ok &= out[name][0] > 0
         todo = np.flatnonzero(ok)
-    for a in range(0, todo.size, chunk):
+    def wedge(a: int) -> None:
         rows = todo[a:a + chunk]
         ch = (e_u[at_u[rows]], x_u[at_u[rows]])
         worst("s15w", _wedge_slacks(problem, theta, dA[rows], dAp[rows], friction, None, ch),
               rows)
+    thread_map(wedge, range(0, todo.size, chunk), workers)
     out[WEDGE] = acc["s15w"]
     out["_theta_T"] = (tT, None)
     out["_theta_E"] = (tE, None)
@@ -197,14 +200,15 @@ _ACCESS_CHUNK = 2_000_000  # elements (rows x angles) per block of the accessibi
 
 
 def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
-                       offset: np.ndarray, side: str, theta: np.ndarray
+                       offset: np.ndarray, side: str, theta: np.ndarray, *, workers: int = 1
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Exact accessibility of N fixturing tips: (slack mm/deg, theta_deg, paper test ok).
 
     ``side`` "right" for B (driven by A), "left" for B' (driven by A').  The slack is the
     smallest gap / remaining rotation before theta_d, and the closing rate at theta_d.
     The chord ends are evaluated once per distinct height and gathered, in blocks of
-    bounded size; the numbers are those of :func:`~gripalign_opt.accessibility.gap_grid`.
+    bounded size (on ``workers`` threads); the numbers are those of
+    :func:`~gripalign_opt.accessibility.gap_grid`.
     """
     N, T = d_drive.size, theta.size
     td = problem.theta_d
@@ -218,7 +222,8 @@ def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
     with np.errstate(invalid="ignore"):
         remaining = td - theta[:-1]
     step = max(1, _ACCESS_CHUNK // T)
-    for a in range(0, N, step):
+
+    def block(a: int) -> None:   # each block writes its own rows
         b = min(N, a + step)
         g = gap(x[idd[a:b]], x[idf[a:b]], offset[a:b, None], side)
         rate = r[idd[a:b]] - r[idf[a:b]] if side == "right" else r[idf[a:b]] - r[idd[a:b]]
@@ -229,6 +234,7 @@ def _access_conditions(problem: Problem, d_drive: np.ndarray, d_fix: np.ndarray,
         slack[a:b] = math.radians(1.0) * allv[np.arange(b - a), j]
         at[a:b] = np.degrees(theta[j])
         paper[a:b] = np.all(rate < 0, axis=1)
+    thread_map(block, range(0, N, step), workers)
     return slack, at, paper
 
 
@@ -467,10 +473,11 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     ``known`` optionally holds, under ``"pair"``, ``"B"`` and ``"B_prime"``, an
     ``(inv, values)`` tuple: the output of :func:`_pair_conditions` (or
     :func:`_access_conditions`) on this resolution's grid and these friction values for
-    some list of toppling pairs (fixturing tips), and each design's index into it.  Those
-    functions give a pair's (tip's) values independently of the batch it is evaluated in,
-    so a caller that has evaluated them already (the sampler's search) passes them here
-    instead of having them evaluated twice.
+    some list of toppling pairs (fixturing tips), and each design's index into it; under
+    ``"closure"``, the ``(ok, margin)`` of :func:`_closure_columns` for these designs.
+    Those functions give a pair's (tip's, design's) values independently of the batch it
+    is evaluated in, so a caller that has evaluated them already (the sampler's search)
+    passes them here instead of having them evaluated twice.
     """
     N = P.shape[0]
     td = problem.theta_d
@@ -495,7 +502,7 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
         first_bp, inv_bp = distinct_rows(H[:, 1], H[:, 3], O[:, 1])
         accBp = _access_conditions(problem, H[first_bp, 1], H[first_bp, 3], O[first_bp, 1],
                                    "left", theta)
-    hs, hinv = np.unique(H, return_inverse=True)
+    hs, hinv = sorted_unique(H)
     hinv = hinv.reshape(N, 4)
     ch = chord(problem, np.full(hs.size, td), hs)
     e_right, e_left = ch.edge_right[hinv], ch.edge_left[hinv]
@@ -507,7 +514,7 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     clear_role = np.argmin(sl, axis=1)
     clear = sl[np.arange(N), clear_role]
     hmin = H.min(axis=1)
-    fc_ok, fc_margin = _closure_arrays(problem, P, E)
+    fc_ok, fc_margin = known["closure"] if "closure" in known else _closure_arrays(problem, P, E)
     ok = edges_ok.all(axis=1) & (clear >= -1e-9) & (hmin > 0) & fc_ok
     for name in _PAIR_CONDITIONS:
         ok &= pc[name][0][inv_p] > 0

@@ -55,8 +55,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-rank", action="store_true",
                    help="skip the offset windows (faster); rank by margin_mm")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="sampler: threads that rank by window (default: the usable cores, "
-                        "at most 4; each takes its own memory)")
+                   help="sampler: threads for the search, the certificate and the ranking "
+                        "(default: the usable cores, at most 4)")
     p.add_argument("--json", action="store_true", help="print JSON instead of the table")
     p.add_argument("-o", "--output", metavar="FILE", help="write all solutions to FILE (JSON)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -14,7 +14,6 @@ more than ranking their few dozen toppling pairs.
 from __future__ import annotations
 
 import math
-import os
 import threading
 from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -22,14 +21,14 @@ from typing import Callable
 
 import numpy as np
 
-from ._distinct import unique_rows
+from ._distinct import distinct_rows, sorted_unique, unique_rows
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
 from .geometry import (_chord_end, _right_chords, com_position, rotated_vertices,
                        vertex_functions)
 from .problem import Problem
-from .toppling import _toppling_slacks_on, pushing_slack
+from .toppling import _toppling_slacks_on, pushing_slack, rolling_table
 from .wedge import _det3, _jams
 
 __all__ = ["OffsetOutcome", "OUTCOMES", "offset_response", "offset_window", "LATTICE_MM",
@@ -274,9 +273,12 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
             f = np.full((3, M, K), np.nan)
             f[:, m, k] = lm
             forces.append(f)
-    full = np.zeros((M, K, rec.shape[1]))
-    full[m, k] = rec
-    broken, step, zmin, flags = _unpack_points(full, mus.size)
+    # unpacked per point, then placed (the padding: False, 0): no (M, K, record) array
+    b_, st_, z_, f_ = _unpack_points(rec, mus.size)
+    broken, step = np.zeros((M, K), dtype=bool), np.zeros((M, K), dtype=bool)
+    zmin, flags = np.zeros((M, K)), np.zeros((mus.size, 4, M, K), dtype=bool)
+    broken[m, k], step[m, k], zmin[m, k] = b_, st_, z_
+    flags[:, :, m, k] = f_
     return _path_verdict(ok, last, broken, step, zmin + (delta[:, None] - s) < -1e-9, flags,
                          watch)
 
@@ -474,7 +476,7 @@ def _t1(problem: Problem, thF: np.ndarray, s: np.ndarray, ok: np.ndarray, delta:
 def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
               thB: np.ndarray, thBp: np.ndarray, who: np.ndarray, H0: np.ndarray,
               mu_t: np.ndarray, t1: tuple[np.ndarray, np.ndarray] | None = None,
-              path2: Callable | None = None
+              path2: Callable | None = None, *, inplace: bool = False
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """What happens after the first fixturing contact for ``delta > 0`` (M rows).
 
@@ -486,15 +488,23 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     ``path2(c, k1, check)``: path 2's check of rows ``c`` (path 1 ended at ``k1``), where
     ``check(sel, points=None)`` runs it on rows ``c[sel]`` (``points`` as in
     :func:`_path_check`); lets a caller cache it (it depends on F's height, F2's
-    combination, ``k1`` and ``delta`` only, not on F's jaw-mate).
+    combination, ``k1`` and ``delta`` only, not on F's jaw-mate).  ``inplace``: ``thB`` and
+    ``thBp`` may be overwritten (by F's and F2's angles; the memory of two (M, K) arrays).
     """
     M, K = s.shape
     rows = np.arange(M)
     last = ok.sum(axis=1) - 1
     k = np.arange(K)[None, :]
     fB = (who == 0)
-    thF = np.where(fB[:, None], thB, thBp)
-    thF2 = np.where(fB[:, None], thBp, thB)
+    if inplace:
+        thF, thF2 = thB, thBp
+        sw = ~fB
+        thF2_sw = thF[sw]
+        thF[sw] = thF2[sw]
+        thF2[sw] = thF2_sw
+    else:
+        thF = np.where(fB[:, None], thB, thBp)
+        thF2 = np.where(fB[:, None], thBp, thB)
     dA, dAp, dB, dBp = H0.T
     dF, dF2 = np.where(fB, dB, dBp), np.where(fB, dBp, dB)
     k1, why1 = _t1(problem, thF, s, ok, delta, dA, dAp, dF, fB, mu_t) if t1 is None else t1
@@ -568,9 +578,13 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
 #: Bytes one cache may use in its dense form (ids x lattice offsets); past that it keeps
 #: sorted keys instead
 _DENSE_BYTES = 160 * 2**20
+#: A dense block past this size must have at least this fraction of its cells filled
+_SPARSE_BYTES = 32 * 2**20
+_MIN_FILL = 0.05
 #: (design, offset) verdicts per block of the window engine: its (M, K) path arrays are
 #: a few hundred bytes per row
-_EVAL_ROWS = 100_000
+_EVAL_ROWS = 250_000
+_PATH_ROWS = 250_000
 
 
 class _Cache:
@@ -581,12 +595,14 @@ class _Cache:
     table maps an offset to its column), grown as needed, so a look-up is two indexings;
     when the block would exceed ``_DENSE_BYTES`` (or without ``n_ids``) the keys are kept
     sorted with a pointer into an append-only value store, so adding results never moves
-    the stored values.  Both forms compute the misses of a call in the same order (by id,
-    then offset) and return the same values.
+    the stored values.  Both forms compute each distinct miss of a call once, in one
+    batch, and return the same values (every computation here gives a key's values
+    independently of the batch and of its order).
     """
 
     def __init__(self, n_fields: int, limit: int | None = None, n_ids: int | None = None):
         self.n_fields = n_fields
+        self._lock = threading.Lock()
         self.keys = np.empty(0, dtype=np.int64)
         self.ptr = np.empty(0, dtype=np.int64)
         self.store = np.empty((1024, n_fields))
@@ -600,6 +616,7 @@ class _Cache:
         self._n_ids = n_ids if limit is None else None
         self._vals: np.ndarray | None = None
         self._filled: np.ndarray | None = None
+        self._slot: np.ndarray | None = None   # -1 per cell: finds a call's distinct misses
         self._col = np.empty(0, dtype=np.int64)
         self._j0 = 0
         self._j_of = np.empty(0, dtype=np.int64)
@@ -629,41 +646,95 @@ class _Cache:
 
     def get_at(self, ids: np.ndarray, js: np.ndarray, compute, col: int | None = None
                ) -> np.ndarray:
-        """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``."""
+        """As :meth:`get`, with ``compute(sel)`` given positions into ``ids``.
+
+        Threads may share a cache: the look-up and the insertion hold its lock, the
+        computation of the misses does not (two threads may compute one miss twice; the
+        values are the same).
+        """
+        with self._lock:
+            out, miss, first, inv = self._read(ids, js, col)
+        if miss is None:
+            return out
+        if first is None:   # the sorted form: the distinct misses by a sort
+            _, first, inv = np.unique(self._key(ids[miss], js[miss]), return_index=True,
+                                      return_inverse=True)
+        sel = miss[first]
+        vals = self._rows(compute(sel))
+        with self._lock:
+            self._write(ids[sel], js[sel], vals)
+        inv = inv.reshape(-1)
+        out[miss] = vals[inv] if col is None else vals[inv, col]
+        return out
+
+    def _read(self, ids: np.ndarray, js: np.ndarray, col: int | None):
+        """The stored results of ``(ids, js)`` (rows, or field ``col``; misses hold
+        garbage), the positions of the misses (None: none) and, in the dense form, the
+        positions among them of one miss per distinct key and each miss's index into
+        those (else None, None)."""
         if self._n_ids is not None and ids.size:
             cols = self._cover(js)
             if cols is not None:
-                return self._get_dense(ids, js, cols, compute, col)
+                flat = ids.astype(np.int64) * self._cap + cols
+                have = self._filled[flat]
+                out = self._vals[flat] if col is None else self._vals[flat, col]
+                if have.all():
+                    return out, None, None, None
+                miss = np.flatnonzero(~have)
+                # distinct misses by their cells, without a sort: each cell's slot takes
+                # one of its misses' positions, then is cleared for the next call
+                fm = flat[miss]
+                at = np.arange(miss.size, dtype=np.int32)
+                self._slot[fm] = at
+                rep = self._slot[fm]
+                self._slot[fm] = -1
+                first = np.flatnonzero(rep == at)
+                where = np.empty(miss.size, dtype=np.int64)
+                where[first] = np.arange(first.size)
+                return out, miss, first, where[rep]
+        pos, hit = self._lookup(self._key(ids, js))
+        out = np.empty((ids.size,) if col is not None else (ids.size, self.n_fields))
+        if hit.any():
+            p = self.ptr[pos[hit]]
+            out[hit] = self.store[p] if col is None else self.store[p, col]
+        return out, None if hit.all() else np.flatnonzero(~hit), None, None
+
+    def _write(self, ids: np.ndarray, js: np.ndarray, vals: np.ndarray) -> None:
+        """Store the results ``vals`` of distinct keys ``(ids, js)``."""
+        if self._n_ids is not None:
+            cols = self._cover(js)
+            if cols is not None:
+                flat = ids.astype(np.int64) * self._cap + cols
+                self.n += int(np.count_nonzero(~self._filled[flat]))
+                self._vals[flat] = vals
+                self._filled[flat] = True
+                return
         key = self._key(ids, js)
         pos, hit = self._lookup(key)
-        if not hit.all() and self.limit is not None and \
-                self.n + int(np.unique(key[~hit]).size) > self.limit:
+        if hit.any():   # another thread stored them meanwhile
+            key, vals = key[~hit], vals[~hit]
+        m = key.size
+        if not m:
+            return
+        if self.limit is not None and self.n + m > self.limit:
             self.keys = np.empty(0, dtype=np.int64)
             self.ptr = np.empty(0, dtype=np.int64)
             self.n = 0
-            pos, hit = self._lookup(key)
-        if not hit.all():
-            new, first = np.unique(key[~hit], return_index=True)
-            sel = np.flatnonzero(~hit)[first]
-            vals = self._rows(compute(sel))
-            m = vals.shape[0]
-            if self.n + m > self.store.shape[0]:
-                # double, but not past the bound (the store of a bounded cache is most of
-                # a ranking's memory)
-                size = max(self.n + m, 2 * self.store.shape[0])
-                if self.limit is not None:
-                    size = max(self.n + m, min(size, self.limit))
-                store = np.empty((size, self.n_fields))
-                store[:self.n] = self.store[:self.n]
-                self.store = store
-            self.store[self.n:self.n + m] = vals
-            keys = np.concatenate([self.keys, new])
-            ptr = np.concatenate([self.ptr, self.n + np.arange(m)])
-            order = np.argsort(keys, kind="stable")
-            self.keys, self.ptr = keys[order], ptr[order]
-            self.n += m
-            pos, hit = self._lookup(key)
-        return self.store[self.ptr[pos]] if col is None else self.store[self.ptr[pos], col]
+        if self.n + m > self.store.shape[0]:
+            # double, but not past the bound (the store of a bounded cache is most of a
+            # ranking's memory)
+            size = max(self.n + m, 2 * self.store.shape[0])
+            if self.limit is not None:
+                size = max(self.n + m, min(size, self.limit))
+            store = np.empty((size, self.n_fields))
+            store[:self.n] = self.store[:self.n]
+            self.store = store
+        self.store[self.n:self.n + m] = vals
+        # key is sorted and new: a merge, not a sort
+        at = np.searchsorted(self.keys, key)
+        self.keys = np.insert(self.keys, at, key)
+        self.ptr = np.insert(self.ptr, at, self.n + np.arange(m))
+        self.n += m
 
     def _cover(self, js: np.ndarray) -> np.ndarray | None:
         """The dense block's columns of offsets ``js``, adding columns for new offsets;
@@ -683,15 +754,19 @@ class _Cache:
         new = np.unique(js[unseen])
         n_cols = self._j_of.size + new.size
         if n_cols > self._cap:
-            cell = self._n_ids * (8 * self.n_fields + 1)
+            cell = self._n_ids * (8 * self.n_fields + 5)   # values, filled, slot
             cap = max(n_cols, 2 * self._cap, 16)
             if cell * cap > _DENSE_BYTES:
                 cap = n_cols
-            if cell * cap > _DENSE_BYTES:
+            # too big, or big and mostly empty (each id asked at a few offsets only): the
+            # sorted form holds the entries alone
+            sparse = cell * cap > _SPARSE_BYTES and self.n < _MIN_FILL * self._n_ids * cap
+            if cell * cap > _DENSE_BYTES or sparse:
                 self._to_sorted()
                 return None
             vals = np.empty((self._n_ids, cap, self.n_fields))
             filled = np.zeros((self._n_ids, cap), dtype=bool)
+            self._slot = np.full(self._n_ids * cap, -1, dtype=np.int32)
             if self._vals is not None:
                 vals[:, :self._cap] = self._vals.reshape(self._n_ids, self._cap, -1)
                 filled[:, :self._cap] = self._filled.reshape(self._n_ids, self._cap)
@@ -700,21 +775,6 @@ class _Cache:
         self._col[new - self._j0] = self._j_of.size + np.arange(new.size)
         self._j_of = np.concatenate([self._j_of, new])
         return self._col[js - self._j0]
-
-    def _get_dense(self, ids: np.ndarray, js: np.ndarray, cols: np.ndarray, compute,
-                   col: int | None) -> np.ndarray:
-        flat = ids.astype(np.int64) * self._cap + cols
-        have = self._filled[flat]
-        if not have.all():
-            miss = np.flatnonzero(~have)
-            # the misses by (id, offset), as the sorted form computes them
-            _, first = np.unique(self._key(ids[miss], js[miss]), return_index=True)
-            sel = miss[first]
-            # compute asks other caches, never this one (flat holds this layout)
-            self._vals[flat[sel]] = self._rows(compute(sel))
-            self._filled[flat[sel]] = True
-            self.n += sel.size
-        return self._vals[flat] if col is None else self._vals[flat, col]
 
     def _to_sorted(self) -> None:
         """Move the dense block's entries to the sorted form and stay there."""
@@ -731,7 +791,7 @@ class _Cache:
         self.store[:m] = self._vals[cells[order]]
         self.ptr = np.arange(m, dtype=np.int64)
         self.n = m
-        self._vals = self._filled = None
+        self._vals = self._filled = self._slot = None
 
 
 class _WindowEngine:
@@ -744,13 +804,16 @@ class _WindowEngine:
         self.mu_t = np.unique(friction[:, 1])
         self.continuation = bool(continuation)
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
+        self._h_min = H0.min(axis=1) if H0.size else np.zeros(H0.shape[0])
         self.theta = _response_theta(problem, resolution_deg)
-        # distinct rows by per-column ids: np.unique(axis=0) sorts records, about 10x slower
-        self.up, self.pair = unique_rows(H0[:, 0], H0[:, 1])
         # chord ends at each tip height: A and B share the right side, A' and B' the left
-        self.hr, r = np.unique(H0[:, [0, 2]], return_inverse=True)
-        self.hl, l_ = np.unique(H0[:, [1, 3]], return_inverse=True)
+        self.hr, r = sorted_unique(H0[:, [0, 2]])
+        self.hl, l_ = sorted_unique(H0[:, [1, 3]])
         self.ir, self.il = r.reshape(-1, 2), l_.reshape(-1, 2)
+        # distinct rows by integer codes (the height ids are in the heights' order, so the
+        # ids are those of np.unique(axis=0), which sorts records and is 10x slower)
+        ip, self.pair = distinct_rows(self.ir[:, 0], self.il[:, 0])
+        self.up = H0[ip][:, :2]
         # fixturing combinations: (drive height id, fixturing height id, offset)
         self.cb, self.bid = unique_rows(self.ir[:, 0], self.ir[:, 1], O[:, 0])
         self.cbp, self.bpid = unique_rows(self.il[:, 0], self.il[:, 1], O[:, 1])
@@ -825,13 +888,16 @@ class _WindowEngine:
             table=self.up.shape[0] >= 4 or i.size >= 8))
         bc = self._bc.get(self.bid[rows], js, self._contact_fn("right"))
         bpc = self._bpc.get(self.bpid[rows], js, self._contact_fn("left"))
-        below = np.any(self.H0[rows] + (js * LATTICE_MM)[:, None] <= 0, axis=1)
+        # min(h) + delta = min(h + delta) exactly (rounding is monotone)
+        below = self._h_min[rows] + js * LATTICE_MM <= 0
         code, final, who = _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
                                      pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
                                      bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
-        go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
-                            & self.continuation)
-        if go.size:
+        go_all = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
+                                & self.continuation)
+        # the continuation's (M, K) path arrays are the big temporaries: smaller blocks
+        for a in range(0, go_all.size, _PATH_ROWS):
+            go = go_all[a:a + _PATH_ROWS]
             r = rows[go]
             s, pj, ok = _path_lattice(js[go])
             tB = self._path_angles(self._bc, "right", self.bid[r], js[go], pj)
@@ -846,7 +912,7 @@ class _WindowEngine:
             c2, f2, _, _ = _continue(p, js[go] * LATTICE_MM, s, ok, tB, tBp, w, self.H0[r],
                                      self.mu_t,
                                      (t1[:, 0].astype(int), t1[:, 1].astype(int)),
-                                     self._path2_fn(r, js[go], w, pj))
+                                     self._path2_fn(r, js[go], w, pj), inplace=True)
             keep = self.closure_ok[r] | (c2 != _CODE[ALIGNED])
             code[go] = np.where(keep, c2, code[go])
             final[go] = np.where(keep, f2, final[go])
@@ -858,11 +924,9 @@ class _WindowEngine:
         ``ids`` at offsets ``js`` (path points ``pj``, (M, K)): looked up once per distinct
         (combination, offset), which many designs share."""
         K = pj.shape[1]
-        j0 = int(js.min()) if js.size else 0
-        key = ids.astype(np.int64) * (int(js.max()) - j0 + 1 if js.size else 1) + (js - j0)
-        _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+        first, inv = distinct_rows(ids, js, table_max=0)
         th = cache.get(np.repeat(ids[first], K), pj[first].ravel(), self._contact_fn(side), 1)
-        return th.reshape(-1, K)[inv.reshape(-1)]
+        return th.reshape(-1, K)[inv]
 
     def _path2_fn(self, r: np.ndarray, js: np.ndarray, who: np.ndarray, pj: np.ndarray):
         """Path 2 of designs ``r`` at lattice offsets ``js`` (F: B where ``who`` is 0; path
@@ -1027,21 +1091,29 @@ class _WindowEngine:
         given, is called as designs finish: 2 units per design of ``rows`` in all (its scan,
         then its ends)."""
         N = self.H0.shape[0]
+        R = np.arange(N) if rows is None else np.asarray(rows, dtype=int)
+        out = np.zeros(N)
+        out[R] = self._half_widths_of(max_mm, R, top, progress)
+        return out
+
+    def _half_widths_of(self, max_mm: float, R: np.ndarray, top: bool,
+                        progress: Callable[[float], object] | None) -> np.ndarray:
+        """:meth:`half_widths` of designs ``R`` (mm), an array like ``R``."""
         tick = progress if progress is not None else (lambda units: None)
         jmax = int(max_mm / LATTICE_MM)
-        ok0 = self._aligned_at_0(rows)
-        n_rows = N if rows is None else len(rows)
-        last = np.zeros(N, dtype=int)              # last coarse index aligned on both sides
-        fail_m = np.zeros(N, dtype=int)            # first coarse index where a side fails
-        fail_side = np.zeros((N, 2), dtype=bool)   # (minus, plus) side fails there
+        n = R.size
+        ok0 = self.aligned(R, np.zeros(n, dtype=int))
+        last = np.zeros(n, dtype=int)              # last coarse index aligned on both sides
+        fail_m = np.zeros(n, dtype=int)            # first coarse index where a side fails
+        fail_side = np.zeros((n, 2), dtype=bool)   # (minus, plus) side fails there
         alive = np.flatnonzero(ok0)
-        tick(n_rows - alive.size)
+        tick(n - alive.size)
         m = 1
-        block = max(1, 32 // max(n_rows, 1))
+        block = max(1, 32 // max(n, 1))
         while alive.size and m * _COARSE <= jmax:
             ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
             js = np.concatenate([-ms, ms]) * _COARSE
-            al = self.aligned(np.repeat(alive, js.size), np.tile(js, alive.size))
+            al = self.aligned(np.repeat(R[alive], js.size), np.tile(js, alive.size))
             al = al.reshape(alive.size, 2, ms.size)
             both = al.all(axis=1)
             fb = np.where(both.all(axis=1), ms.size, np.argmin(both, axis=1))
@@ -1058,16 +1130,16 @@ class _WindowEngine:
         if top and failed.size:
             # hw < fail_m * _COARSE <= max(last) * _COARSE <= the largest half-width
             failed = failed[fail_m[failed] > last[ok0].max(initial=0)]
-        tick(n_rows - failed.size)
+        tick(n - failed.size)
         hw[failed] = np.iinfo(np.int64).max
         # a design's ends: half a unit per side bisected, or one for its only side
         share = 1.0 / np.maximum(fail_side.sum(axis=1), 1)
         for side, sign in ((0, -1), (1, 1)):
-            rows = failed[fail_side[failed, side]]
-            a = self._bisect(rows, sign, (fail_m[rows] - 1) * _COARSE, fail_m[rows] * _COARSE,
+            sub = failed[fail_side[failed, side]]
+            a = self._bisect(R[sub], sign, (fail_m[sub] - 1) * _COARSE, fail_m[sub] * _COARSE,
                              progress=None if progress is None else
-                             (lambda i, rows=rows: tick(float(share[rows[i]].sum()))))
-            hw[rows] = np.minimum(hw[rows], a)
+                             (lambda i, sub=sub: tick(float(share[sub[i]].sum()))))
+            hw[sub] = np.minimum(hw[sub], a)
         return np.where(ok0, np.round(hw * LATTICE_MM, 9), 0.0)
 
 
@@ -1152,17 +1224,6 @@ class _Stopped(Exception):
 _PARALLEL_MIN = 20_000
 
 
-def _default_workers() -> int:
-    """Worker threads of a ranking by default: the usable cores, at most 4 (each worker
-    keeps its own window engine: about 0.7 GB each for two workers on 1.7 million
-    designs)."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:   # not on Linux
-        n = os.cpu_count() or 1
-    return max(1, min(4, n))
-
-
 def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
                        closure_ok: np.ndarray, *, resolution_deg: float = DEFAULT_RESOLUTION_DEG,
                        friction: np.ndarray | None = None, max_mm: float | None = None,
@@ -1172,11 +1233,10 @@ def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
     :func:`_window_arrays`, computed without scanning the farther end; ``progress`` as in
     :meth:`_WindowEngine.half_widths`.
 
-    ``workers`` > 1: the designs are split by their A' height into that many groups of
-    about equal size, each ranked by its own engine in a thread (numpy releases the GIL
-    in its loops).  Each design's half-width depends on that design only, so the numbers
-    are those of one engine; a group shares its caches within itself only (designs with
-    one A' height share toppling pairs, B' contacts and paths).
+    ``workers`` > 1: one engine, its caches shared (under their locks), and that many
+    threads (numpy releases the GIL in its loops), each with a share of the designs by A'
+    height.  Each design's half-width depends on that design only, so the numbers are
+    those of one thread.
     """
     fr = problem.friction.grid() if friction is None else np.atleast_2d(friction)
     if max_mm is None:
@@ -1188,41 +1248,43 @@ def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
     if workers == 1:
         return _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr).half_widths(
             max_mm, progress=progress)
-    # A' heights to groups, the largest first onto the least loaded group
-    uh, inv, count = np.unique(H0[:, 1], return_inverse=True, return_counts=True)
-    group_of = np.zeros(uh.size, dtype=int)
-    load = np.zeros(workers, dtype=np.int64)
-    for u in np.argsort(-count, kind="stable"):
-        g = int(np.argmin(load))
-        group_of[u] = g
-        load[g] += count[u]
-    groups = [np.flatnonzero(group_of[inv.reshape(-1)] == g) for g in range(workers)]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        # the toppling table's envelopes (about a second) while the engine is built
+        warm = pool.submit(lambda: rolling_table(
+            problem, _response_theta(problem, resolution_deg), fr)._envelopes())
+        eng = _WindowEngine(problem, H0, O, closure_ok, resolution_deg, fr)
+        warm.result()
+    # one share per worker: consecutive A' heights (designs with one A' height share
+    # toppling pairs, B' contacts and paths, so a share reads its caches' blocks near
+    # each other).  Measured on many_vertices k = 40, alternating runs: ranked 25.5-25.9 s,
+    # against 26.1 s for heights dealt out in turn and 26.8-27.7 s for shares of equal size
+    # by the largest height groups first; smaller shares taken as workers free up cost
+    # more than they balance (8 shares in one thread: 52.4 s against 45.2 s for one; the
+    # bounded chord-end cache is refilled per share)
+    shares = np.array_split(np.argsort(H0[:, 1], kind="stable"), workers)
     lock = threading.Lock()
 
     def tick(units: float) -> None:
         with lock:
             progress(units)
 
-    stop = threading.Event()
-
     def run(rows: np.ndarray) -> np.ndarray:
-        eng = _WindowEngine(problem, H0[rows], O[rows], closure_ok[rows], resolution_deg, fr)
-        eng.stop = stop
-        return eng.half_widths(max_mm, progress=None if progress is None else tick)
+        return eng._half_widths_of(max_mm, rows, False, None if progress is None else tick)
 
+    eng.stop = threading.Event()
     hw = np.zeros(N)
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run, rows) for rows in groups]
+        futures = [pool.submit(run, rows) for rows in shares]
         try:
             wait(futures, return_when=FIRST_EXCEPTION)
             for f in futures:   # an error first, not after waiting for the others
                 if f.done() and f.exception() is not None:
                     raise f.exception()
-            for rows, f in zip(groups, futures):
+            for rows, f in zip(shares, futures):
                 hw[rows] = f.result()
         except BaseException:
             # Ctrl-C here or a worker's error: the other workers stop at their next block
-            stop.set()
+            eng.stop.set()
             raise
     return hw
 

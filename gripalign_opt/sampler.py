@@ -28,7 +28,8 @@ import numpy as np
 from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
                           _closure_arrays, _closure_columns, _heights_offsets, _judge,
                           _pair_conditions, _PAIR_CONDITIONS, _Verdicts, _wrench_columns)
-from .offset import _default_workers, theta_grid
+from ._threads import default_workers, thread_map
+from .offset import LATTICE_MM, theta_grid
 from .design import Contact, Design
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices, theta_T, vertex_functions, visible_edges
@@ -154,7 +155,7 @@ def _pair_ok(pc: dict, n: int) -> np.ndarray:
 
 
 def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.ndarray,
-          progress: Callable[[int], None] | None):
+          progress: Callable[[int], None] | None, workers: int = 1):
     """The stages vectorised: all (A', A) pairs at once, the accessibility of every B and
     B' for the A and A' that appear in a feasible pair, then form closure of every
     (pair, B, B') combination in one call.  Returns the solutions as an (S, 4) index
@@ -162,7 +163,7 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     iAp, iA = (g.ravel() for g in np.meshgrid(np.arange(len(Ap)), np.arange(len(A)), indexing="ij"))
     pos = (A.z[iA] > 0) & (Ap.z[iAp] > 0)
-    pc = _pair_conditions(problem, A.z[iA], Ap.z[iAp], theta, fr, screen=True)
+    pc = _pair_conditions(problem, A.z[iA], Ap.z[iAp], theta, fr, screen=True, workers=workers)
     feas = _pair_ok(pc, iA.size) & pos
     if progress:
         progress(1)
@@ -171,13 +172,14 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     uAp = np.unique(iAp[pairs])
     # accessible B for each A that appears in a feasible pair (likewise B' for A')
     gA, gB = (g.ravel() for g in np.meshgrid(uA, np.arange(len(B)), indexing="ij"))
-    condB = _access_conditions(problem, A.z[gA], B.z[gB], B.x[gB] - A.x[gA], "right", theta)
+    condB = _access_conditions(problem, A.z[gA], B.z[gB], B.x[gB] - A.x[gA], "right", theta,
+                               workers=workers)
     okB = (condB[0] > 0) & (B.z[gB] > 0)
     okB = okB.reshape(uA.size, len(B))
     accB = {int(a): np.flatnonzero(okB[r]) for r, a in enumerate(uA)}
     gAp, gBp = (g.ravel() for g in np.meshgrid(uAp, np.arange(len(Bp)), indexing="ij"))
     condBp = _access_conditions(problem, Ap.z[gAp], Bp.z[gBp], Bp.x[gBp] - Ap.x[gAp], "left",
-                                theta)
+                                theta, workers=workers)
     okBp = (condBp[0] > 0) & (Bp.z[gBp] > 0)
     okBp = okBp.reshape(uAp.size, len(Bp))
     accBp = {int(a): np.flatnonzero(okBp[r]) for r, a in enumerate(uAp)}
@@ -188,30 +190,40 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
     # element by element)
     cols = {r: _wrench_columns(problem, np.column_stack([P.x, P.z]), P.edge)
             for r, P in pts.items()}
-    # every (pair, B, B') combination as flat index arrays, B outer and B' inner per pair
-    combos = []
-    nB = nBp = 0
+    # every (pair, B, B') combination as flat index arrays, B outer and B' inner per pair,
+    # in blocks of consecutive pairs (bounded temporaries; the blocks run on threads)
+    blocks: list[list] = [[]]
+    size = nB = nBp = 0
     for p in pairs:
         a, ap = int(iA[p]), int(iAp[p])
         bs, bps = accB[a], accBp[ap]
         nB += bs.size
         nBp += bps.size
         if bs.size and bps.size:
-            m = bs.size * bps.size
-            combos.append((np.full(m, a), np.full(m, ap), np.repeat(bs, bps.size),
-                           np.tile(bps, bs.size)))
-    if combos:
-        ca, cap, cb, cbp = (np.concatenate(c) for c in zip(*combos))
-        ok, _ = _closure_columns(*(tuple(c[i] for c in cols[r]) for r, i in
-                                   (("A", ca), ("A_prime", cap), ("B", cb), ("B_prime", cbp))))
-        out = np.column_stack([ca, cap, cb, cbp])[ok].astype(np.int32)
-        checks = ca.size
-    else:
-        out, checks = np.zeros((0, 4), dtype=np.int32), 0
+            if size >= _CLOSURE_BLOCK:
+                blocks.append([])
+                size = 0
+            blocks[-1].append((a, ap, bs, bps))
+            size += bs.size * bps.size
+
+    def closes(block: list) -> np.ndarray:
+        ca, cap, cb, cbp = (np.concatenate(c) for c in zip(*(
+            (np.full(bs.size * bps.size, a), np.full(bs.size * bps.size, ap),
+             np.repeat(bs, bps.size), np.tile(bps, bs.size)) for a, ap, bs, bps in block)))
+        ok, margin = _closure_columns(*(tuple(c[i] for c in cols[r]) for r, i in
+                                        (("A", ca), ("A_prime", cap), ("B", cb),
+                                         ("B_prime", cbp))))
+        return np.column_stack([ca, cap, cb, cbp])[ok].astype(np.int32), margin[ok]
+
+    blocks = [b for b in blocks if b]
+    checks = sum(bs.size * bps.size for b in blocks for _, _, bs, bps in b)
+    found = thread_map(closes, blocks, workers)
+    out = np.concatenate([f[0] for f in found]) if found else np.zeros((0, 4), dtype=np.int32)
+    closure_margin = np.concatenate([f[1] for f in found]) if found else np.zeros(0)
     if progress:
         progress(1)
     memo = _SearchMemo(theta, fr, len(A), pc, _positions(uA, len(A)), len(B), condB,
-                       _positions(uAp, len(Ap)), len(Bp), condBp)
+                       _positions(uAp, len(Ap)), len(Bp), condBp, out, closure_margin)
     return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks), memo
 
 
@@ -226,9 +238,10 @@ def _positions(rows: np.ndarray, n: int) -> np.ndarray:
 class _SearchMemo:
     """The conditions the fast search evaluated, for the judge: the pair conditions of
     every (A', A) pair (pair index ``ap * n_A + a``) and the accessibility of every B (B')
-    tried with an A (A') of a feasible pair.  They are the outputs of the judge's own
-    functions on the judge's grid, so the judge takes them instead of evaluating them
-    again (:func:`~gripalign_opt.certificate._judge`'s ``known``)."""
+    tried with an A (A') of a feasible pair, and the form-closure margins of the solutions
+    ``sols`` (in their order).  They are the outputs of the judge's own functions on the
+    judge's grid (the closure test element by element), so the judge takes them instead
+    of evaluating them again (:func:`~gripalign_opt.certificate._judge`'s ``known``)."""
 
     theta: np.ndarray
     friction: np.ndarray
@@ -240,16 +253,24 @@ class _SearchMemo:
     pos_A_prime: np.ndarray
     n_B_prime: int
     acc_B_prime: tuple
+    sols: np.ndarray
+    closure_margin: np.ndarray
 
-    def known(self, sols: np.ndarray, theta: np.ndarray, friction: np.ndarray) -> dict | None:
+    def known(self, sols: np.ndarray, theta: np.ndarray, friction: np.ndarray,
+              start: int | None = None) -> dict | None:
         """``known`` for the judge on solutions ``sols`` (S, 4); None if the grid or the
-        friction values differ from the search's."""
+        friction values differ from the search's.  ``start``: where ``sols`` begins in
+        the search's solutions, if it is a run of them (their closure is known then)."""
         if not (np.array_equal(theta, self.theta) and np.array_equal(friction, self.friction)):
             return None
         a, ap, b, bp = (sols[:, j].astype(np.int64) for j in range(4))
-        return {"pair": (ap * self.n_A + a, self.pc),
-                "B": (self.pos_A[a] * self.n_B + b, self.acc_B),
-                "B_prime": (self.pos_A_prime[ap] * self.n_B_prime + bp, self.acc_B_prime)}
+        out = {"pair": (ap * self.n_A + a, self.pc),
+               "B": (self.pos_A[a] * self.n_B + b, self.acc_B),
+               "B_prime": (self.pos_A_prime[ap] * self.n_B_prime + bp, self.acc_B_prime)}
+        n = sols.shape[0]
+        if start is not None and np.array_equal(self.sols[start:start + n], sols):
+            out["closure"] = (np.ones(n, dtype=bool), self.closure_margin[start:start + n])
+        return out
 
 
 class _TopplingFunction:
@@ -349,6 +370,7 @@ def _naive(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.
 
 
 _JUDGE_CHUNK = 200_000  # designs per block of the judge: bounds the memory of a run
+_CLOSURE_BLOCK = 500_000  # (pair, B, B') combinations per block of the search's closure test
 _FILL_BLOCK = 512       # designs whose full windows one batch finds when iterating
 
 
@@ -359,20 +381,21 @@ def _judge_solutions(problem: Problem, pts: dict[str, _Points], sols: np.ndarray
     """The one judge on every sampled solution, in blocks: the certificate's conditions
     (:func:`~gripalign_opt.certificate._judge`, what :func:`certify_many` runs) and, with
     ``window``, the offset windows.  ``memo``: the conditions the search evaluated
-    already; ``workers``: threads that find the windows.  Returns one :class:`_Verdicts`
-    per block."""
-    out = []
+    already; ``workers``: threads that judge the blocks and find the windows.  Returns
+    one :class:`_Verdicts` per block."""
     theta = theta_grid(problem.theta_d, resolution_deg)
-    for a in range(0, sols.shape[0], _JUDGE_CHUNK):
+
+    def judge(a: int) -> _Verdicts:
         block = sols[a:a + _JUDGE_CHUNK]
         P, E, W = _solution_arrays(pts, block)
-        known = memo.known(block, theta, friction) if memo is not None else None
+        known = memo.known(block, theta, friction, a) if memo is not None else None
         v = _judge(problem, P, E, W, resolution_deg=resolution_deg, friction=friction,
                    known=known)
-        del P, E, W
-        out.append(v)
         if bar:
             bar.update(block.shape[0])
+        return v
+
+    out = thread_map(judge, range(0, sols.shape[0], _JUDGE_CHUNK), workers)
     if window:  # ranking needs the half-widths; full windows are found on access
         _Verdicts.add_half_widths(out, friction, progress=bar.update if bar else None,
                                   workers=workers)
@@ -476,8 +499,20 @@ _EMPTY = np.zeros((0, 4), dtype=np.int32)
 def _rank_order(half_width_mm: np.ndarray, margin_mm: np.ndarray, closure_margin: np.ndarray
                 ) -> np.ndarray:
     """Indices best first by DESIGN.md's ranking (half-width, then ``margin_mm``, then
-    ``closure_margin``, all descending; ties keep their order)."""
-    return np.lexsort((-closure_margin, -margin_mm, -half_width_mm))
+    ``closure_margin``, all descending; ties keep their order).
+
+    ``np.lexsort`` as stable sorts key by key; the half-widths, which lie on the offset
+    lattice, are sorted by their lattice index where it fits 16 bits (a radix sort).
+    """
+    order = np.argsort(-closure_margin, kind="stable")
+    order = order[np.argsort(-margin_mm[order], kind="stable")]
+    key = -half_width_mm
+    with np.errstate(invalid="ignore"):
+        code = np.rint(half_width_mm / LATTICE_MM)
+        if code.size and np.all((code >= 0) & (code < 2 ** 15)) and \
+                np.array_equal(np.round(code * LATTICE_MM, 9), half_width_mm):
+            key = (-code).astype(np.int16)   # the same order: one index per half-width
+    return order[np.argsort(key[order], kind="stable")]
 
 
 def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast",
@@ -500,11 +535,10 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     progress : bool, optional
         Show a progress bar (tqdm); default: when stderr is a terminal.
     workers : int, optional
-        Threads that rank by window (``rank=True``), each with its own share of the
-        designs and its own caches; default: the usable cores, at most 4.  The ranking is
-        the same for any number; more threads take more memory (about 0.7 GB per worker
-        for the 1.7 million solutions of many_vertices at k = 40, two workers).  Runs of
-        fewer than 40 000 solutions use one.
+        Threads for the search's form-closure test, the certificate's blocks and the
+        ranking by window (one engine, its caches shared, each thread a share of the
+        designs); default: the usable cores, at most 4.  The result is the same for any
+        number.  Rankings of fewer than 40 000 solutions use one thread.
 
     Returns
     -------
@@ -525,7 +559,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     if not resolution_deg > 0:
         raise GripAlignError(f"resolution_deg: must be > 0, got {resolution_deg}")
     if workers is None:
-        workers = _default_workers()
+        workers = default_workers()
     elif isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise GripAlignError(f"workers: must be a positive integer, got {workers!r}")
     t0 = time.perf_counter()
@@ -536,9 +570,12 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
                desc=f"sampling k={k}")
     interrupted = False
     try:
-        fn = _fast if implementation == "fast" else _naive
-        sols, tested, feas, nB, nBp, checks, memo = fn(
-            problem, pts, theta, fr, (lambda _: bar.update(1)) if bar else None)
+        tick = (lambda _: bar.update(1)) if bar else None
+        if implementation == "fast":
+            found = _fast(problem, pts, theta, fr, tick, workers=int(workers))
+        else:
+            found = _naive(problem, pts, theta, fr, tick)
+        sols, tested, feas, nB, nBp, checks, memo = found
     except KeyboardInterrupt:
         interrupted = True
         sols, tested, feas, nB, nBp, checks, memo = _EMPTY, 0, 0, 0, 0, 0, None

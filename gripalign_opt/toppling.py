@@ -15,6 +15,7 @@ function as an exact bound on the tip height.  Shapes: theta ``(T,)``, friction 
 from __future__ import annotations
 
 import math
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -305,6 +306,7 @@ class RollingTable:
 
     def __init__(self, problem: Problem, theta: np.ndarray, friction: np.ndarray):
         self.problem, self.theta, self.fr = problem, theta, friction
+        self._lock = threading.RLock()   # the lazy parts, for threads sharing the table
         self.direct = theta >= problem.theta_C
         tt = theta[~self.direct]
         # edges never visible on the grid have no toppling contact (every piece _BAD):
@@ -331,6 +333,10 @@ class RollingTable:
     def full(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(lo0, lo1, hi0, hi1), shape (T, n, K): the lines ``c0 + c1 d_A'`` on every edge,
         padded with ``-inf`` (``+inf``) lines of slope 0 on edges never visible on the grid."""
+        with self._lock:
+            return self._full_lines()
+
+    def _full_lines(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if self._full is None:
             sub, lines = self._sub, self._lines
             T, _, K = lines[0].shape
@@ -359,13 +365,24 @@ class RollingTable:
         return self._envelopes()[1]
 
     def _envelopes(self) -> tuple["_Ragged", "_Ragged"]:
-        if self._env is None:
-            self._env = (
-                _Ragged(*_envelope(self.lo0, self.lo1, self.h_max, upper=True, skip=self.bad)),
-                _Ragged(*_envelope(self.hi0, self.hi1, self.h_max, upper=False, skip=self.bad)))
+        # built once, whichever thread asks first (the others wait); the two sides on two
+        # threads: about a second on a 12-vertex part
+        with self._lock:
+            if self._env is None:
+                from ._threads import default_workers, thread_map
+
+                sides = ((self.lo0, self.lo1, True), (self.hi0, self.hi1, False))
+                self._env = tuple(thread_map(
+                    lambda c: _Ragged(*_envelope(c[0], c[1], self.h_max, upper=c[2],
+                                                 skip=self.bad)),
+                    sides, min(2, default_workers())))
         return self._env
 
     def _compact(self):
+        with self._lock:
+            return self._compact_lines()
+
+    def _compact_lines(self):
         """The lines of :attr:`full` without the padding: lower-bound lines only for the
         (angle, edge) entries that are not ``bad`` (their bound is ``inf`` anyway), each
         side cut to its largest number of real lines when that drops at least half of the
@@ -562,6 +579,7 @@ def _envelope(c0: np.ndarray, c1: np.ndarray, h_max: float, *, upper: bool,
 
 
 _TABLES: dict = {}
+_TABLES_LOCK = threading.Lock()
 
 
 _TABLE_MIN_PAIRS = 8  # a table costs about as much as a few pairs evaluated directly
@@ -570,15 +588,16 @@ _TABLE_MIN_PAIRS = 8  # a table costs about as much as a few pairs evaluated dir
 def _cached_table(problem: Problem, theta: np.ndarray, friction: np.ndarray, *,
                   build: bool) -> RollingTable | None:
     key = (id(problem), theta.size, float(theta[-1]), friction.tobytes())
-    tab = _TABLES.get(key)
-    if tab is not None and tab.problem is problem:
+    with _TABLES_LOCK:   # one table per key, also when threads ask at once
+        tab = _TABLES.get(key)
+        if tab is not None and tab.problem is problem:
+            return tab
+        if not build:
+            return None
+        if len(_TABLES) > 32:
+            _TABLES.clear()
+        tab = _TABLES[key] = RollingTable(problem, theta, friction)
         return tab
-    if not build:
-        return None
-    if len(_TABLES) > 32:
-        _TABLES.clear()
-    tab = _TABLES[key] = RollingTable(problem, theta, friction)
-    return tab
 
 
 def rolling_table(problem: Problem, theta: np.ndarray, friction: np.ndarray) -> RollingTable:

@@ -248,14 +248,17 @@ def wedge_friction(problem: Problem, friction: np.ndarray | None = None) -> np.n
         return np.array([[f.mu_s_max, f.mu_t_max]])
     fr = np.atleast_2d(np.asarray(friction, dtype=float))
     key = (fr.shape, fr.tobytes())
-    if key not in _MAXIMAL:    # asked once per batch of pairs: worth keeping
+    rows = _MAXIMAL.get(key)   # asked once per batch of pairs: worth keeping
+    if rows is None:
+        # threads may compute it twice (the same rows); a local reference, as another
+        # thread may clear the dict meanwhile
         if len(_MAXIMAL) > 64:
             _MAXIMAL.clear()
         u = np.unique(fr, axis=0)
         keep = [r for r in range(u.shape[0])
                 if not np.any(np.all(u >= u[r], axis=1) & np.any(u > u[r], axis=1))]
-        _MAXIMAL[key] = u[keep]
-    return _MAXIMAL[key].copy()
+        rows = _MAXIMAL[key] = u[keep]
+    return rows.copy()
 
 
 _MAXIMAL: dict = {}

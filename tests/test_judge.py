@@ -325,8 +325,7 @@ def test_cached_path_two_gives_the_uncached_windows():
 def test_engine_cache_forms_return_what_was_computed(monkeypatch, cap):
     """The window engine's cache, in its dense form, its sorted form and switching from
     one to the other when the dense block outgrows its budget: every look-up returns the
-    value computed for its (id, offset), each key is computed once, and the misses of a
-    call are computed in (id, offset) order."""
+    value computed for its (id, offset), and each key is computed once, in one batch."""
     import gripalign_opt.offset as O
 
     monkeypatch.setattr(O, "_DENSE_BYTES", cap)
@@ -340,7 +339,7 @@ def test_engine_cache_forms_return_what_was_computed(monkeypatch, cap):
 
         def compute(sel):
             keys = list(zip(ids[sel].tolist(), js[sel].tolist()))
-            assert keys == sorted(keys) and not seen & set(keys)
+            assert len(set(keys)) == len(keys) and not seen & set(keys)
             seen.update(keys)
             return np.column_stack([ids[sel] * 1000.0 + js[sel], -js[sel] * 0.5])
         got = c.get_at(ids, js, compute)
@@ -414,8 +413,8 @@ def test_half_width_progress_counts_two_units_per_design():
 
 
 def test_ranking_in_worker_threads_is_the_ranking(monkeypatch):
-    """Split by A' height over worker threads (each with its own engine), the half-widths
-    and the ranked order are those of one engine; the progress units add up."""
+    """Over worker threads sharing one engine (each a chunk of designs by A' height), the
+    half-widths and the ranked order are those of one thread; the progress units add up."""
     import gripalign_opt.offset as OF
 
     p = load_problem("lever")
@@ -435,9 +434,9 @@ def test_ranking_in_worker_threads_is_the_ranking(monkeypatch):
 
 
 def test_a_stopped_worker_stops_the_others(monkeypatch):
-    """A worker that fails (as Ctrl-C does in the waiting thread) stops the other engine at
-    its next block: the error comes out, the other worker ends by the stop (not by
-    finishing its ranking), and no thread is left running."""
+    """A worker that fails (as Ctrl-C does in the waiting thread) stops the other worker at
+    its next block of the shared engine: the error comes out, the other worker ends by the
+    stop (not by finishing its ranking), and no thread is left running."""
     import threading
 
     import gripalign_opt.offset as OF
@@ -522,3 +521,151 @@ def test_distinct_rows_equal_numpys_unique_rows():
         assert np.array_equal(M[first][inv], M)
         rows, inv2 = unique_rows(a, b, c)
         assert np.array_equal(rows, u) and np.array_equal(inv2, ref.reshape(-1))
+
+
+@pytest.mark.parametrize("form", ["dense", "switching", "bounded"])
+def test_a_cache_shared_by_threads_returns_what_was_computed(monkeypatch, form):
+    """Threads sharing one engine cache (look-ups and insertions under its lock, the
+    misses computed outside it, the dense block growing or turning sorted meanwhile,
+    the bounded form emptied meanwhile): every value returned is the closed form of its
+    (id, offset)."""
+    import threading
+    import time
+
+    import gripalign_opt.offset as O
+
+    if form == "switching":
+        monkeypatch.setattr(O, "_DENSE_BYTES", 40_000)
+    c = O._Cache(2, limit=150) if form == "bounded" else O._Cache(2, n_ids=50)
+    errors: list[str] = []
+
+    def f(ids, js):
+        return np.column_stack([ids * 1000.0 + js, np.sin(ids + 0.01 * js)])
+
+    def work(seed):
+        rng = np.random.default_rng(seed)
+        for _ in range(60):
+            ids = rng.integers(0, 50, 200)
+            js = rng.integers(-300, 300, 200)
+
+            def compute(sel):
+                time.sleep(0.0005)   # let the other threads in while the misses compute
+                return f(ids[sel], js[sel])
+            got = c.get_at(ids, js, compute, col=None if seed % 2 else 1)
+            want = f(ids, js) if seed % 2 else f(ids, js)[:, 1]
+            if not np.array_equal(got, want):
+                errors.append(f"thread {seed}")
+    threads = [threading.Thread(target=work, args=(s,)) for s in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert (c._n_ids is None) == (form != "dense")
+
+
+def test_a_big_sparse_dense_block_turns_sorted(monkeypatch):
+    """A dense block past ``_SPARSE_BYTES`` with under ``_MIN_FILL`` of its cells filled
+    (each id asked at a few offsets) moves to the sorted form, with the same values."""
+    import gripalign_opt.offset as O
+
+    monkeypatch.setattr(O, "_SPARSE_BYTES", 10_000)
+    c = O._Cache(1, n_ids=100)
+    ids = np.arange(100)
+    for j in range(0, 400, 20):   # 20 offsets, each id at one of them
+        sel = ids[(ids % 20) == j // 20]
+        got = c.get(sel, np.full(sel.size, j), lambda i, d: (i + d)[:, None], 0)
+        assert np.array_equal(got, sel + j * O.LATTICE_MM)
+    assert c._n_ids is None and c.n == 100
+
+
+def test_the_search_in_threads_and_blocks_is_the_search(monkeypatch):
+    """The fast search's closure test in small blocks on two threads gives the solutions
+    of one block in one thread, in the same order, and the same stage counts; the judge
+    that takes the search's closure margins gives those it computes itself."""
+    p = load_problem("lever")
+    one = S.sample_designs(p, 5, rank=False, progress=False, workers=1)
+    monkeypatch.setattr(S, "_CLOSURE_BLOCK", 37)
+    monkeypatch.setattr(S, "_JUDGE_CHUNK", 101)
+    two = S.sample_designs(p, 5, rank=False, progress=False, workers=2)
+    assert len(one.designs) > 500
+    assert np.array_equal(one.designs.tip_indices(), two.designs.tip_indices())
+    assert one.stats.closure_checks == two.stats.closure_checks
+    assert np.array_equal(one.designs.closure_margin, two.designs.closure_margin)
+    pts = S.sample_points(p, 5)
+    sols = one.designs.tip_indices()
+    P, E, W = S._solution_arrays(pts, sols)
+    fr = p.friction.grid()
+    from gripalign_opt.certificate import _closure_arrays, _judge
+    ok, margin = _closure_arrays(p, P, E)
+    v = _judge(p, P, E, W, resolution_deg=S.DEFAULT_RESOLUTION_DEG, friction=fr,
+               known={"closure": (ok, margin)})
+    w = _judge(p, P, E, W, resolution_deg=S.DEFAULT_RESOLUTION_DEG, friction=fr)
+    assert np.array_equal(v.closure_margin, w.closure_margin) and v.valid.all()
+
+
+def test_search_memo_gives_closure_only_for_its_own_run_of_solutions():
+    p = load_problem("fig11")
+    pts = S.sample_points(p, 4)
+    th = S.theta_grid(p.theta_d, S.DEFAULT_RESOLUTION_DEG)
+    fr = p.friction.grid()
+    sols, *_, memo = S._fast(p, pts, th, fr, None)
+    assert "closure" in memo.known(sols[3:9], th, fr, 3)
+    assert "closure" not in memo.known(sols[3:9], th, fr, 4)
+    assert "closure" not in memo.known(sols[3:9], th, fr)
+
+
+def test_rank_order_is_numpys_lexsort():
+    """The ranking's order (stable sorts, the half-widths by lattice index) is
+    ``np.lexsort`` of (half-width, margin_mm, closure_margin) descending, with ties,
+    half-widths off the lattice and NaN."""
+    rng = np.random.default_rng(11)
+    for n in (0, 1, 2, 300, 5000):
+        hw = np.round(rng.integers(0, 40, n) * 0.005, 9)
+        mm = rng.choice([0.02, 0.5, 1.0], n)
+        cm = rng.choice([0.1, 0.2], n)
+        for h in (hw, hw + 1e-4, np.where(rng.random(n) < 0.2, np.nan, hw),
+                  np.where(rng.random(n) < 0.2, 200.0, hw)):
+            assert np.array_equal(S._rank_order(h, mm, cm), np.lexsort((-cm, -mm, -h)))
+
+
+def test_sorted_unique_is_numpys_unique():
+    from gripalign_opt._distinct import sorted_unique
+
+    rng = np.random.default_rng(4)
+    cases = [rng.choice(rng.uniform(-5, 5, 30), 5000), rng.uniform(0, 1, 3000),
+             np.tile([1.0, np.nan, 2.0], 2000), rng.integers(0, 5, 4000),
+             np.array([3.0, 1.0]), np.zeros(0), rng.choice([0.5, 1e-12, 3.25], (800, 4))]
+    for x in cases:
+        u, inv = sorted_unique(x)
+        u2, inv2 = np.unique(x, return_inverse=True)
+        assert np.array_equal(u, u2, equal_nan=True)
+        assert np.array_equal(inv, inv2.reshape(-1)) and inv.dtype == np.int64
+
+
+def test_rolling_table_envelopes_are_built_once_for_threads():
+    """Threads asking a new problem's rolling table at once get one table and one set of
+    envelopes (the others wait for it), equal to those built in one thread."""
+    import threading
+
+    from gripalign_opt.toppling import _TABLES, rolling_table
+
+    p = load_problem("lever")
+    th = np.linspace(0.0, p.theta_d, 40)
+    fr = p.friction.grid()
+    got: list = []
+
+    def ask():
+        tab = rolling_table(p, th, fr)
+        got.append((tab, tab._envelopes()))
+    threads = [threading.Thread(target=ask) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len({id(t) for t, _ in got}) == 1 and len({id(e) for _, e in got}) == 1
+    _TABLES.clear()
+    alone = RollingTable(p, th, fr)._envelopes()
+    for a, b in zip(got[0][1], alone):
+        assert np.array_equal(a.c0, b.c0) and np.array_equal(a.c1, b.c1)
+        assert np.array_equal(a.count, b.count)
