@@ -158,7 +158,7 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
           progress: Callable[[int], None] | None, workers: int = 1):
     """The stages vectorised: all (A', A) pairs at once, the accessibility of every B and
     B' for the A and A' that appear in a feasible pair, then form closure of every
-    (pair, B, B') combination in one call.  Returns the solutions as an (S, 4) index
+    (pair, B, B') combination, in blocks on ``workers`` threads.  Returns the solutions as an (S, 4) index
     array, the stage counts and what the judge can reuse (:class:`_SearchMemo`)."""
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     iAp, iA = (g.ravel() for g in np.meshgrid(np.arange(len(Ap)), np.arange(len(A)), indexing="ij"))
@@ -206,7 +206,7 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
             blocks[-1].append((a, ap, bs, bps))
             size += bs.size * bps.size
 
-    def closes(block: list) -> np.ndarray:
+    def closes(block: list) -> tuple[np.ndarray, np.ndarray]:
         ca, cap, cb, cbp = (np.concatenate(c) for c in zip(*(
             (np.full(bs.size * bps.size, a), np.full(bs.size * bps.size, ap),
              np.repeat(bs, bps.size), np.tile(bps, bs.size)) for a, ap, bs, bps in block)))
