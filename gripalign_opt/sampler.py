@@ -597,7 +597,8 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
                                         workers=int(workers), **kw)
         except KeyboardInterrupt:
             interrupted = True
-            verdicts = _judge_solutions(problem, pts, sols, window=False, **kw)
+            verdicts = _judge_solutions(problem, pts, sols, window=False, workers=int(workers),
+                                        **kw)
     if bar:
         bar.close()
     if not verdicts:
