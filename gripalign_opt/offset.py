@@ -710,6 +710,11 @@ class _Cache:
                 self._filled[flat] = True
                 return
         key = self._key(ids, js)
+        if key.size > 1 and not np.all(key[1:] > key[:-1]):
+            # the dense form's misses come unsorted (the block may have turned sorted
+            # since they were read, in another thread)
+            order = np.argsort(key, kind="stable")
+            key, vals = key[order], vals[order]
         pos, hit = self._lookup(key)
         if hit.any():   # another thread stored them meanwhile
             key, vals = key[~hit], vals[~hit]

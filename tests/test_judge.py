@@ -669,3 +669,25 @@ def test_rolling_table_envelopes_are_built_once_for_threads():
     for a, b in zip(got[0][1], alone):
         assert np.array_equal(a.c0, b.c0) and np.array_equal(a.c1, b.c1)
         assert np.array_equal(a.count, b.count)
+
+
+def test_misses_read_dense_and_written_after_the_block_turned_sorted():
+    """The race of two threads: a call reads its misses from the dense block (found in
+    the order they come, not sorted), another thread turns the block sorted, then the
+    first call stores its results: the sorted keys stay sorted and every look-up after
+    gives the value computed for its key."""
+    import gripalign_opt.offset as O
+
+    c = O._Cache(1, n_ids=20)
+    ids = np.array([7, 3, 19, 3, 0, 11])
+    js = np.array([5, -2, 8, -2, 1, 5])
+    c.get_at(np.array([2]), np.array([0]), lambda sel: np.array([[2000.0]]))
+    _, miss, first, inv = c._read(ids, js, None)
+    sel = miss[first]
+    assert list(ids[sel]) != sorted(ids[sel])       # the unsorted order of the race
+    c._to_sorted()
+    c._write(ids[sel], js[sel], (ids[sel] * 1000.0 + js[sel])[:, None])
+    assert np.all(np.diff(c.keys) > 0)
+    q_ids, q_js = np.array([0, 2, 3, 7, 11, 19]), np.array([1, 0, -2, 5, 5, 8])
+    got = c.get_at(q_ids, q_js, lambda sel: pytest.fail("all were stored"), 0)
+    assert np.array_equal(got, q_ids * 1000.0 + q_js)
