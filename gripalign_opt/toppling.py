@@ -337,6 +337,7 @@ class RollingTable:
             return self._full_lines()
 
     def _full_lines(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:attr:`full`, built on first use (the caller holds the lock)."""
         if self._full is None:
             sub, lines = self._sub, self._lines
             T, _, K = lines[0].shape
@@ -379,15 +380,16 @@ class RollingTable:
         return self._env
 
     def _compact(self):
-        with self._lock:
-            return self._compact_lines()
-
-    def _compact_lines(self):
         """The lines of :attr:`full` without the padding: lower-bound lines only for the
         (angle, edge) entries that are not ``bad`` (their bound is ``inf`` anyway), each
         side cut to its largest number of real lines when that drops at least half of the
         columns.  The max (min) of a set of lines is unchanged by dropping ``-inf``
         (``+inf``) padding, so the numbers are the same."""
+        with self._lock:
+            return self._compact_lines()
+
+    def _compact_lines(self):
+        """:meth:`_compact`, built on first use (the caller holds the lock)."""
         if getattr(self, "_cmp", None) is None:
             l0, l1, h0, h1 = self._lines          # on the edges ``sub``: the rest are bad
             sub = self._sub
