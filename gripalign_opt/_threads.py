@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from typing import Callable, Iterable, TypeVar
 
 T = TypeVar("T")
@@ -19,11 +19,14 @@ def default_workers() -> int:
     return max(1, min(4, n))
 
 
-def thread_map(fn: Callable[[T], R], items: Iterable[T], workers: int) -> list[R]:
+def thread_map(fn: Callable[[T], R], items: Iterable[T], workers: int, *,
+               on_error: Callable[[], object] | None = None) -> list[R]:
     """``[fn(x) for x in items]``, in order, on up to ``workers`` threads.
 
-    The first error (or Ctrl-C in the caller) cancels the items not started and is
-    raised once the running ones end.
+    The first error of any item (or Ctrl-C in the caller) is raised as soon as it
+    happens, not after the items before it: the items not started are cancelled,
+    ``on_error()`` is called (e.g. to ask the running ones to stop early), and the error
+    is raised once the running ones end.
     """
     items = list(items)
     if workers <= 1 or len(items) <= 1:
@@ -31,8 +34,14 @@ def thread_map(fn: Callable[[T], R], items: Iterable[T], workers: int) -> list[R
     with ThreadPoolExecutor(max_workers=min(workers, len(items))) as pool:
         futures = [pool.submit(fn, x) for x in items]
         try:
+            wait(futures, return_when=FIRST_EXCEPTION)
+            for f in futures:
+                if f.done() and f.exception() is not None:
+                    raise f.exception()
             return [f.result() for f in futures]
         except BaseException:
             for f in futures:
                 f.cancel()
+            if on_error is not None:
+                on_error()
             raise

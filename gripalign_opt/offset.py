@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import math
 import threading
-from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
 from ._distinct import distinct_rows, sorted_unique, unique_rows
+from ._threads import thread_map
 from .accessibility import gap, gap_grid
 from .closure import form_closure_minors
 from .design import Design
@@ -584,7 +585,6 @@ _MIN_FILL = 0.05
 #: (design, offset) verdicts per block of the window engine: its (M, K) path arrays are
 #: a few hundred bytes per row
 _EVAL_ROWS = 250_000
-_PATH_ROWS = 250_000
 
 
 class _Cache:
@@ -809,7 +809,7 @@ class _WindowEngine:
         self.mu_t = np.unique(friction[:, 1])
         self.continuation = bool(continuation)
         self.H0, self.O, self.closure_ok = H0, O, closure_ok
-        self._h_min = H0.min(axis=1) if H0.size else np.zeros(H0.shape[0])
+        self._h_min = H0.min(axis=1)
         self.theta = _response_theta(problem, resolution_deg)
         # chord ends at each tip height: A and B share the right side, A' and B' the left
         self.hr, r = sorted_unique(H0[:, [0, 2]])
@@ -898,11 +898,9 @@ class _WindowEngine:
         code, final, who = _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
                                      pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
                                      bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
-        go_all = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
-                                & self.continuation)
-        # the continuation's (M, K) path arrays are the big temporaries: smaller blocks
-        for a in range(0, go_all.size, _PATH_ROWS):
-            go = go_all[a:a + _PATH_ROWS]
+        go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
+                            & self.continuation)
+        if go.size:
             r = rows[go]
             s, pj, ok = _path_lattice(js[go])
             tB = self._path_angles(self._bc, "right", self.bid[r], js[go], pj)
@@ -1276,21 +1274,11 @@ def _half_width_arrays(problem: Problem, H0: np.ndarray, O: np.ndarray,
     def run(rows: np.ndarray) -> np.ndarray:
         return eng._half_widths_of(max_mm, rows, False, None if progress is None else tick)
 
+    # Ctrl-C here or a worker's error: the other workers stop at their next block
     eng.stop = threading.Event()
     hw = np.zeros(N)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(run, rows) for rows in shares]
-        try:
-            wait(futures, return_when=FIRST_EXCEPTION)
-            for f in futures:   # an error first, not after waiting for the others
-                if f.done() and f.exception() is not None:
-                    raise f.exception()
-            for rows, f in zip(shares, futures):
-                hw[rows] = f.result()
-        except BaseException:
-            # Ctrl-C here or a worker's error: the other workers stop at their next block
-            eng.stop.set()
-            raise
+    for rows, h in zip(shares, thread_map(run, shares, workers, on_error=eng.stop.set)):
+        hw[rows] = h
     return hw
 
 

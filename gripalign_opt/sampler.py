@@ -158,8 +158,9 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
           progress: Callable[[int], None] | None, workers: int = 1):
     """The stages vectorised: all (A', A) pairs at once, the accessibility of every B and
     B' for the A and A' that appear in a feasible pair, then form closure of every
-    (pair, B, B') combination, in blocks on ``workers`` threads.  Returns the solutions as an (S, 4) index
-    array, the stage counts and what the judge can reuse (:class:`_SearchMemo`)."""
+    (pair, B, B') combination, in blocks on ``workers`` threads.  Returns the solutions as
+    an (S, 4) index array, the stage counts and what the judge can reuse
+    (:class:`_SearchMemo`)."""
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     iAp, iA = (g.ravel() for g in np.meshgrid(np.arange(len(Ap)), np.arange(len(A)), indexing="ij"))
     pos = (A.z[iA] > 0) & (Ap.z[iAp] > 0)
@@ -562,6 +563,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
         workers = default_workers()
     elif isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise GripAlignError(f"workers: must be a positive integer, got {workers!r}")
+    workers = int(workers)
     t0 = time.perf_counter()
     pts = sample_points(problem, k)
     theta = theta_grid(problem.theta_d, resolution_deg)
@@ -572,7 +574,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     try:
         tick = (lambda _: bar.update(1)) if bar else None
         if implementation == "fast":
-            found = _fast(problem, pts, theta, fr, tick, workers=int(workers))
+            found = _fast(problem, pts, theta, fr, tick, workers=workers)
         else:
             found = _naive(problem, pts, theta, fr, tick)
         sols, tested, feas, nB, nBp, checks, memo = found
@@ -594,10 +596,10 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
         kw = {"resolution_deg": resolution_deg, "friction": fr, "memo": memo}
         try:
             verdicts = _judge_solutions(problem, pts, sols, window=rank, bar=bar,
-                                        workers=int(workers), **kw)
+                                        workers=workers, **kw)
         except KeyboardInterrupt:
             interrupted = True
-            verdicts = _judge_solutions(problem, pts, sols, window=False, workers=int(workers),
+            verdicts = _judge_solutions(problem, pts, sols, window=False, workers=workers,
                                         **kw)
     if bar:
         bar.close()

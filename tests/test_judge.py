@@ -691,3 +691,27 @@ def test_misses_read_dense_and_written_after_the_block_turned_sorted():
     q_ids, q_js = np.array([0, 2, 3, 7, 11, 19]), np.array([1, 0, -2, 5, 5, 8])
     got = c.get_at(q_ids, q_js, lambda sel: pytest.fail("all were stored"), 0)
     assert np.array_equal(got, q_ids * 1000.0 + q_js)
+
+
+def test_thread_map_raises_the_first_error_without_waiting_for_earlier_items():
+    """An error in a later item comes out while an earlier one still runs: ``on_error``
+    tells the running item to stop, and the map returns in order otherwise."""
+    import threading
+    import time
+
+    from gripalign_opt._threads import thread_map
+
+    stop = threading.Event()
+    ended_by_stop = []
+
+    def fn(x):
+        if x == 1:
+            raise ValueError("item 1")
+        ended_by_stop.append(stop.wait(10.0))
+        return x
+
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="item 1"):
+        thread_map(fn, [0, 1], 2, on_error=stop.set)
+    assert time.perf_counter() - t0 < 5.0 and ended_by_stop == [True]
+    assert thread_map(lambda x: x * x, range(7), 3) == [x * x for x in range(7)]
