@@ -27,7 +27,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -361,10 +361,16 @@ def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br
 # ----------------------------------------------------------------------------- main
 #: Steps (mm) of the certified pattern search on the four heights (:func:`_polish`).
 POLISH_STEPS_MM = (0.2, 0.1, 0.05)
+#: A step is repeated while it improves, at most this many times in a sweep of the steps.
+POLISH_ROUNDS = 20
+#: The steps are swept again while a sweep improves, at most this many sweeps (a search
+#: cut short at a coarse step can gain at it again after the finer ones: fig11 went
+#: from 1.400 to 1.425 mm, formulations/robust_design.md).
+POLISH_SWEEPS = 3
 
 
 def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | None = None,
-            steps: tuple[float, ...] = POLISH_STEPS_MM, max_rounds: int = 3,
+            steps: tuple[float, ...] = POLISH_STEPS_MM, max_rounds: int = POLISH_ROUNDS,
             target_mm: float = math.inf) -> tuple[Design, int]:
     """Improve a certified design by a pattern search on its four heights, judged by the
     exact certificate (window half-width, then ``margin_mm``, then ``closure_margin``).
@@ -373,8 +379,10 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     first fixturing contact for delta > 0 (formulations/offset_response.md), which can cut
     one end of the window.  So the candidates are the window's centring shift (all four
     heights moved by its midpoint) and +-step along each height; every candidate of a
-    round is judged in one batch, and only an improvement is kept (:func:`_search`).  The
-    design returned is certified in full.  Returns it and the number of improving rounds.
+    round is judged in one batch, and only an improvement is kept (:func:`_search`).  A
+    step is repeated while it improves (at most ``max_rounds`` times), and the steps are
+    swept again while a sweep improves (at most ``POLISH_SWEEPS``).  The design returned
+    is certified in full.  Returns it and the number of improving rounds.
     ``window``: the start's window (mm) when its certificate has none (a capped scan);
     ``target_mm``: stop once the half-width reaches it.
     """
@@ -410,7 +418,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
     best_key = _rank(c0, max(0.0, min(-lo, hi)))
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
-    for h in steps:
+    for h in _sweeps(steps, lambda: rounds):
         for _ in range(max_rounds):
             if best_key[0] >= target_mm:
                 break
@@ -446,6 +454,18 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1
     return best, rounds, best_key[0], (lo, hi)
+
+
+def _sweeps(steps: tuple[float, ...], rounds: Callable[[], int]) -> Iterator[float]:
+    """The pattern search's steps (mm): in order, swept again (at most ``POLISH_SWEEPS``
+    sweeps) while the last sweep improved, which ``rounds()`` (the count of improving
+    rounds so far) tells."""
+    for _ in range(POLISH_SWEEPS):
+        before = rounds()
+        for h in steps:
+            yield h
+        if rounds() == before:
+            return
 
 
 #: A lopsided candidate gets its own polish only if its window, centred, would be this
@@ -861,10 +881,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         if seed is not None:
             # the coarse steps first; the last step and the full certificate only for a
             # start that comes near the NLP's design (they cost the most)
-            sp, r2, hw2, w2 = _search(problem, seed[0], seed[1], POLISH_STEPS_MM[:-1], 3,
-                                      target)
+            sp, r2, hw2, w2 = _search(problem, seed[0], seed[1], POLISH_STEPS_MM[:-1],
+                                      POLISH_ROUNDS, target)
             if hw2 >= SEED_PROMISE * c.half_width_mm and hw2 < target:
-                sp, r3, hw2, _ = _search(problem, sp, w2, POLISH_STEPS_MM[-1:], 3, target)
+                sp, r3, hw2, _ = _search(problem, sp, w2, POLISH_STEPS_MM[-1:], POLISH_ROUNDS,
+                                         target)
                 r2 += r3
             if hw2 > c.half_width_mm:
                 cs = certify(problem, sp)

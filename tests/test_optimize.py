@@ -220,6 +220,9 @@ def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11, opt11_nl
         best = sample_designs(fig11, k, progress=False).best
         assert opt11.half_width_mm >= best.certificate.half_width_mm
     assert opt11.half_width_mm >= opt11_nlp.half_width_mm   # the polish only improves
+    # and beats the sampler's best at k = 80, [-1.415, +1.650] mm (5.38 M solutions, 4 min
+    # and 5 GB: too heavy for the suite; formulations/robust_design.md, "Measured")
+    assert opt11.half_width_mm >= 1.415
 
 
 def test_optimum_beats_nearby_designs(fig11, opt11_nlp):
