@@ -418,10 +418,18 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
     best_key = _rank(c0, max(0.0, min(-lo, hi)))
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
+    tried: set[tuple] = set()
     for h in _sweeps(steps, lambda: rounds):
         for _ in range(max_rounds):
             if best_key[0] >= target_mm:
                 break
+            # a round is decided by the step, the heights, their key and window (the scan
+            # cap follows the key: capped half-widths can bring the search back to heights
+            # it left, with a larger key); one tried before failed, so a sweep skips it
+            state = (h, x.tobytes(), best_key, lo, hi)
+            if state in tried:
+                break
+            tried.add(state)
             moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
             cands = []

@@ -225,6 +225,19 @@ def test_fig11_optimum_is_certified_and_beats_the_sampler(fig11, opt11, opt11_nl
     assert opt11.half_width_mm >= 1.415
 
 
+def test_polish_ends_where_no_step_improves(fig11, opt11):
+    """The polish stops at a local optimum of its own pattern search: from the design it
+    returns, no move of any step widens the certified window (with at most 3 improving
+    rounds per step it used to stop early: polishing its fig11 design again gained
+    0.025 mm)."""
+    from gripalign_opt.optimize import POLISH_ROUNDS, POLISH_STEPS_MM, _search
+
+    d = opt11.design
+    _, rounds, hw, _ = _search(fig11, d, d.certificate.offset_window_mm, POLISH_STEPS_MM,
+                               POLISH_ROUNDS)
+    assert rounds == 0 and hw == opt11.half_width_mm
+
+
 def test_optimum_beats_nearby_designs(fig11, opt11_nlp):
     """No design on a small grid around the NLP optimum's heights has a wider window (by
     the rule the NLP models)."""
