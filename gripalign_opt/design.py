@@ -107,18 +107,20 @@ class Design:
             If a height misses the part at theta_d.
         """
         heights = {"A": d_A, "A_prime": d_A_prime, "B": d_B, "B_prime": d_B_prime}
-        tips = {}
         for role, h in heights.items():
             if not isinstance(h, (int, float, np.floating)) or not math.isfinite(h):
                 raise GripAlignError(f"{_HEIGHT[role]}: expected a finite height in mm, got {h!r}")
-            ch = chord(problem, problem.theta_d, float(h))
+        hs = [float(h) for h in heights.values()]
+        ch = chord(problem, problem.theta_d, np.array(hs))    # the four heights in one call
+        tips = {}
+        for i, (role, h) in enumerate(zip(heights, hs)):
             right = role in ("A", "B")
-            x = (ch.x_right if right else ch.x_left)[0]
-            e = int((ch.edge_right if right else ch.edge_left)[0])
-            w = (ch.w_right if right else ch.w_left)[0]
+            x = (ch.x_right if right else ch.x_left)[i]
+            e = int((ch.edge_right if right else ch.edge_left)[i])
+            w = (ch.w_right if right else ch.w_left)[i]
             if e < 0:
                 raise GripAlignError(f"{_HEIGHT[role]}: height {h:g} mm misses the part at theta_d")
-            tips[role] = Contact(float(x), float(h), e + 1, float(w))
+            tips[role] = Contact(float(x), h, e + 1, float(w))
         return cls(problem, tips, method)
 
     @classmethod

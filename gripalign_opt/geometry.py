@@ -144,10 +144,9 @@ def _chord_end(P: np.ndarray, h: np.ndarray, side: str, *, lengths: np.ndarray |
     h = np.asarray(h, dtype=float)
     lead = P.shape[:-2]
     n = P.shape[-2]
-    za = P[..., 1]
-    zb = np.roll(za, -1, axis=-1)
-    ax = P[..., 0]
-    bx = np.roll(ax, -1, axis=-1)
+    Pn = np.concatenate([P[..., 1:, :], P[..., :1, :]], axis=-2)   # np.roll, less overhead
+    za, zb = P[..., 1], Pn[..., 1]
+    ax, bx = P[..., 0], Pn[..., 0]
     dz = zb - za
     # the edge condition as two bounds per edge: an edge of the other kind gets bounds no
     # height passes (NaN heights pass none)
