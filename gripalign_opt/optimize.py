@@ -367,6 +367,11 @@ POLISH_ROUNDS = 20
 #: cut short at a coarse step can gain at it again after the finer ones: fig11 went
 #: from 1.400 to 1.425 mm, formulations/robust_design.md).
 POLISH_SWEEPS = 3
+#: One jaw moved: (d_A, d_B) or (d_A', d_B') together, the other jaw kept.  B's and B''s
+#: early contacts depend on their own jaw's two heights (formulations/robust_design.md,
+#: "Where the low end comes from"), and a single height's move can cross a cliff of the
+#: window that the jaw's move keeps clear of.
+_JAWS = (np.array([1.0, 0.0, 1.0, 0.0]), np.array([0.0, 1.0, 0.0, 1.0]))
 
 
 def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | None = None,
@@ -378,11 +383,12 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     The NLP models the stall rule on its grid; the certificate follows the part past the
     first fixturing contact for delta > 0 (formulations/offset_response.md), which can cut
     one end of the window.  So the candidates are the window's centring shift (all four
-    heights moved by its midpoint) and +-step along each height; every candidate of a
-    round is judged in one batch, and only an improvement is kept (:func:`_search`).  A
-    step is repeated while it improves (at most ``max_rounds`` times), and the steps are
-    swept again while a sweep improves (at most ``POLISH_SWEEPS``).  The design returned
-    is certified in full.  Returns it and the number of improving rounds.
+    heights moved by its midpoint), +-step along each height and +-step of each jaw (its
+    two heights together); every candidate of a round is judged in one batch, and only
+    an improvement is kept (:func:`_search`).  A step is repeated while it improves (at
+    most ``max_rounds`` times), and the steps are swept again while a sweep improves (at
+    most ``POLISH_SWEEPS``).  The design returned is certified in full.  Returns it and
+    the number of improving rounds.
     ``window``: the start's window (mm) when its certificate has none (a capped scan);
     ``target_mm``: stop once the half-width reaches it.
     """
@@ -432,6 +438,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             tried.add(state)
             moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
+            moves += [sg * h * v for v in _JAWS for sg in (1.0, -1.0)]
             cands = []
             for m in moves:
                 try:
