@@ -27,7 +27,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -363,9 +363,9 @@ def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br
 POLISH_STEPS_MM = (0.2, 0.1, 0.05)
 #: A step is repeated while it improves, at most this many times in a sweep of the steps.
 POLISH_ROUNDS = 20
-#: The steps are swept again while a sweep improves, at most this many sweeps (a search
-#: cut short at a coarse step can gain at it again after the finer ones: fig11 went
-#: from 1.400 to 1.425 mm, formulations/robust_design.md).
+#: The steps are swept again until each has failed from the current heights, at most this
+#: many sweeps (a search cut short at a coarse step can gain at it again after the finer
+#: ones: fig11 went from 1.400 to 1.425 mm, formulations/robust_design.md).
 POLISH_SWEEPS = 3
 #: One jaw moved: (d_A, d_B) or (d_A', d_B') together, the other jaw kept.  B's and B''s
 #: early contacts depend on their own jaw's two heights (formulations/robust_design.md,
@@ -386,8 +386,8 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     heights moved by its midpoint), +-step along each height and +-step of each jaw (its
     two heights together); every candidate of a round is judged in one batch, and only
     an improvement is kept (:func:`_search`).  A step is repeated while it improves (at
-    most ``max_rounds`` times), and the steps are swept again while a sweep improves (at
-    most ``POLISH_SWEEPS``).  The design returned is certified in full.  Returns it and
+    most ``max_rounds`` times), and the steps are swept again until each has failed from
+    the current heights (at most ``POLISH_SWEEPS`` sweeps).  The design returned is certified in full.  Returns it and
     the number of improving rounds.
     ``window``: the start's window (mm) when its certificate has none (a capped scan);
     ``target_mm``: stop once the half-width reaches it.
@@ -424,18 +424,13 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
     best_key = _rank(c0, max(0.0, min(-lo, hi)))
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
-    tried: set[tuple] = set()
-    for h in _sweeps(steps, lambda: rounds):
+    stale = 0   # steps in a row that found nothing better from the current heights
+    for h in itertools.islice(itertools.cycle(steps), POLISH_SWEEPS * len(steps)):
+        if stale == len(steps) or best_key[0] >= target_mm:
+            break   # every step failed from here: another sweep would repeat them
         for _ in range(max_rounds):
             if best_key[0] >= target_mm:
                 break
-            # a round is decided by the step, the heights, their key and window (the scan
-            # cap follows the key: capped half-widths can bring the search back to heights
-            # it left, with a larger key); one tried before failed, so a sweep skips it
-            state = (h, x.tobytes(), best_key, lo, hi)
-            if state in tried:
-                break
-            tried.add(state)
             moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
             moves += [sg * h * v for v in _JAWS for sg in (1.0, -1.0)]
@@ -468,19 +463,11 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
                 (float(wl[j]), float(wh[j]))
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1
+            stale = 0
+        else:
+            continue    # still improving when its rounds ran out: not stale
+        stale += 1
     return best, rounds, best_key[0], (lo, hi)
-
-
-def _sweeps(steps: tuple[float, ...], rounds: Callable[[], int]) -> Iterator[float]:
-    """The pattern search's steps (mm): in order, swept again (at most ``POLISH_SWEEPS``
-    sweeps) while the last sweep improved, which ``rounds()`` (the count of improving
-    rounds so far) tells."""
-    for _ in range(POLISH_SWEEPS):
-        before = rounds()
-        for h in steps:
-            yield h
-        if rounds() == before:
-            return
 
 
 #: A lopsided candidate gets its own polish only if its window, centred, would be this
