@@ -440,26 +440,27 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
                     cands.append(Design.from_heights(problem, *(x + m), method="optimize"))
                 except GripAlignError:
                     continue    # a height off the part: not a candidate
-            certs = certify_many(problem, cands, window=False)
-            # a window wider than the best is aligned just beyond both of its ends: two
-            # offset responses rule most candidates out before any window scan
-            ok = [(d, c) for d, c in zip(cands, certs) if c.valid]
-            if not ok:
-                break
-            # one window engine for the round's questions: they share its caches
-            eng = _engine(problem, [d for d, _ in ok], np.ones(len(ok), dtype=bool))
+            # one window engine for the round's questions: they share its caches (its
+            # verdicts do not depend on the batch).  A window wider than the best is
+            # aligned just beyond both of its ends: two offset responses rule most
+            # candidates out, so only the others are judged at nominal (the same set as
+            # judging all first: a candidate counts only if both hold)
+            eng = _engine(problem, cands, np.ones(len(cands), dtype=bool))
             rows = np.flatnonzero(eng.aligned_both_ways(int(round(best_key[0] / LATTICE_MM))
                                                         + 1))
+            certs = dict(zip(rows.tolist(), certify_many(
+                problem, [cands[i] for i in rows], window=False)))
+            rows = np.array([i for i in rows if certs[i].valid], dtype=int)
             if not rows.size:
                 break
             cap = _scan_cap(best_key[0], target_mm)
             hws = eng.half_widths(cap, rows, top=True)
-            keys = {int(i): _rank(ok[i][1], float(hws[i])) for i in rows}
+            keys = {int(i): _rank(certs[i], float(hws[i])) for i in rows}
             j = max(keys, key=lambda i: keys[i])
             if not keys[j][0] > best_key[0] + 1e-9:
                 break
             wl, wh = eng.windows(cap, np.array([j]))  # the winner's ends
-            best, best_key, (lo, hi) = ok[j][0].with_certificate(ok[j][1]), keys[j], \
+            best, best_key, (lo, hi) = cands[j].with_certificate(certs[j]), keys[j], \
                 (float(wl[j]), float(wh[j]))
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1

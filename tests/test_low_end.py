@@ -14,12 +14,14 @@ that pass this, and where the certificate says B' jammed early just below the lo
 two must agree.  The geometry here is numpy on the part's vertices, not the package's.
 """
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
-from gripalign_opt import offset_response, sample_designs
+from gripalign_opt import Design, offset_response, sample_designs
+from gripalign_opt.closure import form_closure_minors
 
 LATTICE = 0.005   # mm, the offset lattice of DESIGN.md
 
@@ -89,3 +91,43 @@ def test_where_b_prime_jams_early_the_low_end_is_the_bound(fig11, sampled, fig11
     # the optimum's low end is B' meeting the part early
     lo = fig11_optimum.design.certificate.offset_window_mm[0]
     assert offset_response(fig11, fig11_optimum.design, lo - LATTICE).first_contact == "B_prime"
+
+
+def _inward_normal_angles(vertices: np.ndarray) -> np.ndarray:
+    """Directions (rad, in [0, 2 pi)) of the inward normals of a ccw polygon's edges
+    e_{i+1} = v_i -> v_{i+1}; a rotation of the part turns them all alike."""
+    d = np.roll(vertices, -1, axis=0) - vertices
+    return np.arctan2(d[:, 0], -d[:, 1]) % (2 * math.pi)
+
+
+def test_b_prime_beside_a_prime_cannot_hold_the_part(fig11, sampled):
+    """The bound above is for B' on e4.  The only other edge B' may touch at theta_d is
+    e_n = e5, A''s own; there the four contact normals are those of e5 and of the two
+    visible edges under A and B, and on fig11 every such triple lies in an open half-plane
+    (their largest circular gap exceeds 180 degrees), so a translation frees the part from
+    all four tips: no form closure, whatever the heights.  So every fig11 design has B' on
+    e4 and the bound holds for all of them."""
+    V = np.asarray(fig11.vertices, dtype=float)
+    c, s = math.cos(fig11.theta_d), math.sin(fig11.theta_d)
+    P = V @ np.array([[c, s], [-s, c]])
+    dz = np.roll(P[:, 1], -1) - P[:, 1]
+    visible = np.flatnonzero(dz > 1e-9)           # A, B touch these (right side)
+    invisible = np.flatnonzero(dz < -1e-9)        # A', B' touch these (left side)
+    n_e = V.shape[0] - 1                          # e_n, 0-based
+    assert set(invisible) == {n_e - 1, n_e}       # e4 and e5
+    ang = _inward_normal_angles(V)
+    for a, b in itertools.product(visible, visible):
+        t = np.sort(ang[[a, b, n_e]])
+        gaps = np.diff(np.concatenate([t, [t[0] + 2 * math.pi]]))
+        assert gaps.max() > math.pi + 1e-3, (a, b, np.degrees(gaps))
+    # the package's closure test agrees on designs of that branch
+    built = 0
+    for d_Ap, d_Bp, d_A, d_B in itertools.product((1.0, 4.0, 9.0), (12.0, 18.0, 24.0),
+                                                  (40.0, 70.0, 95.0), (10.0, 25.0, 60.0)):
+        d = Design.from_heights(fig11, d_A, d_Ap, d_B, d_Bp)
+        assert d.tips["B_prime"].edge == d.tips["A_prime"].edge == n_e + 1   # 1-based
+        assert not form_closure_minors(d.wrench())
+        built += 1
+    assert built == 81
+    # and the sampler's designs all have B' on e4
+    assert {d.tips["B_prime"].edge for d in sampled} == {n_e}
