@@ -35,6 +35,18 @@ ROLES = ("A", "A_prime", "B", "B_prime")
 _HEIGHT = {"A": "d_A", "A_prime": "d_A_prime", "B": "d_B", "B_prime": "d_B_prime"}
 
 
+def _jaw_offsets(problem: Problem, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Jaw offsets ``(x_AB, x_A'B')`` (N, 2) (mm) of the designs with heights ``H`` (N, 4)
+    (``d_A, d_A', d_B, d_B'``, mm), as :meth:`Design.from_heights` would give them, and
+    whether all four heights meet the part at theta_d (N,) (else that raises)."""
+    H = np.asarray(H, dtype=float)
+    ch = chord(problem, problem.theta_d, H.reshape(-1))
+    xr, xl = ch.x_right.reshape(H.shape), ch.x_left.reshape(H.shape)
+    er, el = ch.edge_right.reshape(H.shape), ch.edge_left.reshape(H.shape)
+    on = (er[:, 0] >= 0) & (el[:, 1] >= 0) & (er[:, 2] >= 0) & (el[:, 3] >= 0)
+    return np.column_stack([xr[:, 2] - xr[:, 0], xl[:, 3] - xl[:, 1]]), on
+
+
 @dataclass(frozen=True)
 class Contact:
     """A tip contact at theta_d: point (mm), edge (1-based ``e_i``), distance ``w`` along it."""

@@ -618,7 +618,7 @@ class HeightsNLP:
         the contact-angle index per copy (J, N).
         """
         from .accessibility import clearance_B, clearance_B_prime
-        from .geometry import chord
+        from .design import _jaw_offsets
         p = self.problem
         c = np.array([cg[0] for cg in self._gap_rows])[:, None]
         top = self._topF[[cg[1] for cg in self._gap_rows]][:, None]
@@ -630,9 +630,7 @@ class HeightsNLP:
         SF = np.vstack([x0[2] + cf * s > self._top_c[None, :],
                         x0[3] + cf * s > self._top_c[None, :]]).astype(float)
         # gaps of every copy at every contact angle
-        ch = chord(p, p.theta_d, X.reshape(-1))
-        xr, xl = ch.x_right.reshape(4, N), ch.x_left.reshape(4, N)
-        xAB, xApBp = xr[2] - xr[0], xl[3] - xl[1]
+        xAB, xApBp = _jaw_offsets(p, X.T)[0].T
         H = X[:, None, :] + cf[None, :, :] * s                          # (4, J, N)
         shp = (K, J, N)
         hh = [np.broadcast_to(v[None], shp).reshape(-1) for v in H]

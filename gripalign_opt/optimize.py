@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from .certificate import Certificate, _access_conditions, _closure_arrays, certify, certify_many
-from .design import Design
+from .design import Design, _jaw_offsets
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices
 from .closure import signed_minors
@@ -434,22 +434,20 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
             moves += [sg * h * v for v in _JAWS for sg in (1.0, -1.0)]
-            cands = []
-            for m in moves:
-                try:
-                    cands.append(Design.from_heights(problem, *(x + m), method="optimize"))
-                except GripAlignError:
-                    continue    # a height off the part: not a candidate
+            H = x[None, :] + np.array(moves)
+            O, on = _jaw_offsets(problem, H)
+            H, O = H[on], O[on]     # a height off the part: not a candidate
             # one window engine for the round's questions: they share its caches (its
             # verdicts do not depend on the batch).  A window wider than the best is
             # aligned just beyond both of its ends: two offset responses rule most
-            # candidates out, so only the others are judged at nominal (the same set as
-            # judging all first: a candidate counts only if both hold)
-            eng = _engine(problem, cands, np.ones(len(cands), dtype=bool))
+            # candidates out, so only the others are built and judged at nominal (the same
+            # set as judging all first: a candidate counts only if both hold)
+            eng = _engine_arrays(problem, H, O, np.ones(len(H), dtype=bool))
             rows = np.flatnonzero(eng.aligned_both_ways(int(round(best_key[0] / LATTICE_MM))
                                                         + 1))
-            certs = dict(zip(rows.tolist(), certify_many(
-                problem, [cands[i] for i in rows], window=False)))
+            cands = {int(i): Design.from_heights(problem, *H[i], method="optimize")
+                     for i in rows}
+            certs = dict(zip(cands, certify_many(problem, list(cands.values()), window=False)))
             rows = np.array([i for i in rows if certs[i].valid], dtype=int)
             if not rows.size:
                 break
