@@ -33,6 +33,7 @@ __all__ = [
     "wrench_matrix",
     "signed_minors",
     "form_closure_minors",
+    "normals_span",
     "ClosureResult",
     "ClosureLP",
     "closure_margin",
@@ -216,6 +217,35 @@ def form_closure_minors(W: Any, *, rtol: float = 1e-9) -> bool:
     if total == 0.0:
         return False
     return bool(np.all(lam / total > rtol))
+
+
+def normals_span(normals: Any, *, tol: float = 1e-9) -> bool:
+    """Whether the unit contact normals positively span the plane (no closed half-plane
+    holds them all): necessary for form closure wherever the contacts lie on their edges.
+
+    If the largest circular gap between the normals' directions is at least pi, some
+    translation ``v`` has ``v . n_k >= 0`` for every contact, so the part can slide free of
+    all of them.  Only gaps beyond ``pi + tol`` (rad) count as that case; the boundary
+    is left to the exact tests.
+
+    Parameters
+    ----------
+    normals : array_like, shape (k, 2)
+        Contact normals (any lengths > 0), e.g. inward edge normals.
+
+    Examples
+    --------
+    Two opposite pairs of a rectangle span, three normals pointing into one half do not:
+
+    >>> normals_span([[1, 0], [-1, 0], [0, 1], [0, -1]])
+    True
+    >>> normals_span([[1, 0], [0, 1], [-1, 0.1]])
+    False
+    """
+    n = np.asarray(normals, dtype=float).reshape(-1, 2)
+    ang = np.sort(np.arctan2(n[:, 1], n[:, 0]))
+    gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * math.pi]]))
+    return bool(gaps.max() <= math.pi + tol)
 
 
 def _row_space_basis(W: np.ndarray, cut: float) -> np.ndarray:

@@ -35,7 +35,7 @@ from .certificate import Certificate, _access_conditions, _closure_arrays, certi
 from .design import Design, _jaw_offsets
 from .errors import GripAlignError
 from .geometry import chord, rotated_vertices
-from .closure import signed_minors
+from .closure import normals_span, signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
 from .offset import (_COARSE, LATTICE_MM, _engine, _engine_arrays, _default_reach_mm,
@@ -158,6 +158,15 @@ def _edges_at_theta_d(problem: Problem) -> tuple[list[int], list[int]]:
     vis = [e for e in range(problem.n) if dz[e] > 1e-9 and long_[e]]
     inv = [e for e in range(problem.n) if dz[e] < -1e-9 and long_[e]]   # e_n too (beside A')
     return vis, inv
+
+
+def _edges_span(problem: Problem, edges: tuple[int, ...]) -> bool:
+    """Whether the inward normals of these edges (0-based) positively span the plane, as
+    form closure needs of contacts on them (:func:`closure.normals_span`; a rotation of the
+    part turns all normals alike)."""
+    V = problem.vertices
+    d = (np.roll(V, -1, axis=0) - V)[list(edges)]
+    return normals_span(np.column_stack([-d[:, 1], d[:, 0]]))
 
 
 def _height_range(problem: Problem, e: int) -> tuple[float, float]:
@@ -667,6 +676,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             deferred: list[tuple[float, list[tuple[np.ndarray, Branch, float]]]] = []
             for eA, pairs in starts.items():
                 for eB, eBp in itertools.product(vis, inv):
+                    if not _edges_span(problem, (eA, problem.n - 1, eB, eBp)):
+                        continue    # no heights on these edges hold the part (fig11: B' on e_n)
                     alts, worst_best, br = [], -np.inf, None
                     for hA, hAp in pairs:
                         x0 = np.array([hA, hAp, np.mean(_height_range(problem, eB)),

@@ -22,7 +22,8 @@ from scipy.spatial import ConvexHull
 
 from gripalign_opt import closure as closure_mod
 from gripalign_opt.closure import (ClosureLP, ClosureResult, closure_margin,
-                                   form_closure_minors, signed_minors, wrench_matrix)
+                                   form_closure_minors, normals_span, signed_minors,
+                                   wrench_matrix)
 from gripalign_opt.errors import GripAlignError
 
 N_RANDOM_FREE = 1500      # random points with random unit normals
@@ -246,6 +247,29 @@ def test_normals_in_one_half_plane_are_not_form_closure(lp):
         closed, res = _check_agreement(lp, W)
         assert not closed
         assert closure_margin(W, lp=lp) == 0.0
+
+
+def test_normals_span_is_necessary_for_form_closure(lp):
+    # random contact sets: every one the minors and the LP find closed has normals that
+    # span; every one whose normals fit in a half-plane is open, wherever the points lie
+    rng = np.random.default_rng(8)
+    closed = not_spanning = 0
+    for _ in range(1500):
+        nrm = _unit(rng.uniform(0, 2 * np.pi, 4))
+        W = wrench_matrix(rng.uniform(-1, 1, (4, 2)) * 10, nrm, [0, 0], 10.0)
+        fc, _ = _check_agreement(lp, W)
+        # the half-plane test by brute force: some direction with v . n >= 0 for all n
+        v = _unit(np.linspace(0, 2 * np.pi, 3601))
+        in_half = bool(np.any(np.all(v @ nrm.T >= -1e-9, axis=1)))
+        if fc:
+            closed += 1
+            assert normals_span(nrm)
+        if not normals_span(nrm):
+            not_spanning += 1
+            assert in_half and not fc
+    assert closed > 100 and not_spanning > 100     # both cases well represented
+    assert normals_span([[1, 0], [0, 1], [-1, 0], [0, -1]])
+    assert not normals_span([[1, 0], [0, 1], [-1, 0.05], [0.2, 1]])
 
 
 def test_repeated_contact_gives_infeasible_lp_without_raising(lp):

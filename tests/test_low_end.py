@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from gripalign_opt import Design, offset_response, sample_designs
+from gripalign_opt import Design, certify, offset_response, sample_designs
 from gripalign_opt.closure import form_closure_minors
 
 LATTICE = 0.005   # mm, the offset lattice of DESIGN.md
@@ -131,3 +131,33 @@ def test_b_prime_beside_a_prime_cannot_hold_the_part(fig11, sampled):
     assert built == 81
     # and the sampler's designs all have B' on e4
     assert {d.tips["B_prime"].edge for d in sampled} == {n_e}
+
+
+def test_b_prime_low_on_e4_is_reached_only_with_a_prime_at_the_table(fig11):
+    """The bound's other half: B' at the bottom of e4 (below 29 mm, next to v5) never meets
+    the part early, but it is accessible only when A' sits within 0.6 mm of the table, so
+    such a design's low end is above -0.6 mm (A' reaches the table).  Accessibility of B'
+    by brute force: its gap at delta = 0 per unit of remaining rotation stays positive on
+    [0, theta_d); the package's accessibility agrees wherever that is not within 1e-3."""
+    V = np.asarray(fig11.vertices, dtype=float)
+    td = fig11.theta_d
+    th = np.linspace(0.0, td, 801)[:-1]
+    d_Ap = np.array([0.49, 0.52, 0.55, 0.6, 0.7, 1.0, 2.0, 5.0])
+    d_Bp = np.array([27.75, 28.0, 28.4, 28.7, 28.95])
+    A, B = [v.ravel() for v in np.meshgrid(d_Ap, d_Bp, indexing="ij")]
+    X = _left_end(V, td, B) - _left_end(V, td, A)
+    slack = np.full(A.size, np.inf)
+    for t in th:
+        gap = _left_end(V, t, B) - _left_end(V, t, A) - X
+        slack = np.fmin(slack, gap / (td - t))
+    assert np.all(A[slack > 0] < 0.6) and np.any(slack > 0)
+    compared = 0
+    for a, b, sl in zip(A, B, slack):
+        d = Design.from_heights(fig11, 93.5, a, 22.89, b)
+        assert d.tips["B_prime"].edge == 4       # e4, near its lower end v5
+        if abs(sl) < 1e-3:
+            continue
+        cond = {c.name: c for c in certify(fig11, d, window=False).conditions}
+        assert cond["accessibility B'"].ok == (sl > 0), (a, b, sl)
+        compared += 1
+    assert compared >= 30
