@@ -164,8 +164,7 @@ def _edges_span(problem: Problem, edges: tuple[int, ...]) -> bool:
     """Whether the inward normals of these edges (0-based) positively span the plane, as
     form closure needs of contacts on them (:func:`closure.normals_span`; a rotation of the
     part turns all normals alike)."""
-    V = problem.vertices
-    d = (np.roll(V, -1, axis=0) - V)[list(edges)]
+    d = problem.edge_vectors[list(edges)]
     return normals_span(np.column_stack([-d[:, 1], d[:, 0]]))
 
 
@@ -396,8 +395,8 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     two heights together); every candidate of a round is judged in one batch, and only
     an improvement is kept (:func:`_search`).  A step is repeated while it improves (at
     most ``max_rounds`` times), and the steps are swept again until each has failed from
-    the current heights (at most ``POLISH_SWEEPS`` sweeps).  The design returned is certified in full.  Returns it and
-    the number of improving rounds.
+    the current heights (at most ``POLISH_SWEEPS`` sweeps).  The design returned is
+    certified in full.  Returns it and the number of improving rounds.
     ``window``: the start's window (mm) when its certificate has none (a capped scan);
     ``target_mm``: stop once the half-width reaches it.
     """
