@@ -16,6 +16,7 @@ import numpy as np
 from ._distinct import distinct_rows, sorted_unique
 from ._threads import thread_map
 from .accessibility import _rate, gap
+from .closure import LIFT_TOL, _lift_solve
 from .design import ROLES, Design
 from .errors import GripAlignError
 from .geometry import (_chord_end, _right_chords, chord, rotated_vertices, theta_T_many,
@@ -26,6 +27,9 @@ from .problem import Problem
 from .toppling import _toppling_slacks_on, pushing_slack, theta_E_many
 from .wedge import _slacks as _wedge_slacks
 
+#: Name of the condition that the four tips hold the lifted part at the jaw force
+#: (formulations/form_closure.md, "Held when lifted"); its slack is in part weights.
+LIFT = "held when lifted"
 #: Name of condition (15w): no sticking equilibrium of A, A', P (formulations/toppling_conditions.md)
 WEDGE = "wedged jam (15w)"
 
@@ -282,6 +286,27 @@ def _closure_columns(cA, cAp, cB, cBp) -> tuple[np.ndarray, np.ndarray]:
     return ok, np.where(ok, mn, 0.0)
 
 
+def _lift_columns(cA, cAp, cB, cBp, force_weights: float, ok: np.ndarray) -> np.ndarray:
+    """The smallest normal force (part weights) with which the four frictionless tips hold
+    the lifted part (:func:`~gripalign_opt.closure.lift_forces`), from the four wrench
+    columns (triples of broadcastable arrays), where ``ok`` (form closure); NaN elsewhere."""
+    ok = np.asarray(ok, dtype=bool)
+    out = np.full(ok.shape, np.nan)
+    if not ok.any():
+        return out
+    cols = [tuple(np.broadcast_to(v, ok.shape)[ok] for v in c) for c in (cA, cAp, cB, cBp)]
+    W = np.stack([np.stack(c, axis=-1) for c in cols], axis=-1)     # (M, 3, 4)
+    out[ok] = _lift_solve(W, force_weights).min(axis=-1)
+    return out
+
+
+def _lift_arrays(problem: Problem, P: np.ndarray, E: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """:func:`_lift_columns` for N contact sets (as :func:`_closure_arrays`)."""
+    nx, nz, tau = _wrench_columns(problem, P, E)
+    cols = [(nx[:, k], nz[:, k], tau[:, k]) for k in range(4)]
+    return _lift_columns(*cols, problem.jaw_force_weights, ok)
+
+
 def _closure_arrays(problem: Problem, P: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Form closure of N contact sets at theta_d by the signed minors.
 
@@ -423,6 +448,11 @@ class _Verdicts:
                                    "gap / remaining rotation stays positive until theta_d"))
         conds.append(Condition("form closure", self.fc_ok[i], self.closure_margin[i], "-",
                                math.degrees(td), "signed minors of the wrench matrix share one sign"))
+        lift = self.lift[i]
+        conds.append(Condition(LIFT, bool(lift > LIFT_TOL), -math.inf if np.isnan(lift) else lift,
+                               "weights", math.degrees(td),
+                               "smallest tip force holding the lifted part, frictionless tips, "
+                               f"each jaw pushing {self.problem.jaw_force_weights:g} part weights"))
         return tuple(conds)
 
     def certificate(self, i: int) -> Certificate:
@@ -474,7 +504,8 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     ``(inv, values)`` tuple: the output of :func:`_pair_conditions` (or
     :func:`_access_conditions`) on this resolution's grid and these friction values for
     some list of toppling pairs (fixturing tips), and each design's index into it; under
-    ``"closure"``, the ``(ok, margin)`` of :func:`_closure_columns` for these designs.
+    ``"closure"``, the ``(ok, margin)`` of :func:`_closure_columns` for these designs, and
+    under ``"lift"`` their :func:`_lift_columns`.
     Those functions give a pair's (tip's, design's) values independently of the batch it
     is evaluated in, so a caller that has evaluated them already (the sampler's search)
     passes them here instead of having them evaluated twice.
@@ -515,7 +546,8 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     clear = sl[np.arange(N), clear_role]
     hmin = H.min(axis=1)
     fc_ok, fc_margin = known["closure"] if "closure" in known else _closure_arrays(problem, P, E)
-    ok = edges_ok.all(axis=1) & (clear >= -1e-9) & (hmin > 0) & fc_ok
+    lift = known["lift"] if "lift" in known else _lift_arrays(problem, P, E, fc_ok)
+    ok = edges_ok.all(axis=1) & (clear >= -1e-9) & (hmin > 0) & fc_ok & (lift > LIFT_TOL)
     for name in _PAIR_CONDITIONS:
         ok &= pc[name][0][inv_p] > 0
     ok &= (accB[0][inv_b] > 0) & (accBp[0][inv_bp] > 0)
@@ -525,7 +557,8 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
               pc["toppling (16)"][0][inv_p], pc["A' on e_n"][0][inv_p]):
         margin = np.where(v < margin, v, margin)
     return _Verdicts(problem, resolution_deg, valid=ok, margin_mm=margin,
-                     closure_margin=fc_margin, fc_ok=fc_ok, edges_ok=edges_ok, clear=clear,
+                     closure_margin=fc_margin, fc_ok=fc_ok, lift=lift, edges_ok=edges_ok,
+                     clear=clear,
                      clear_role=clear_role, hmin=hmin, inv_p=inv_p, inv_b=inv_b, inv_bp=inv_bp,
                      pc=pc, accB=accB, accBp=accBp, H=H, O=O)
 

@@ -13,6 +13,11 @@ Two independent tests are provided and are checked against each other in the tes
   sum(lam) = 1`` (cvxpy + Clarabel), whose value ``d*`` is the *closure margin*:
   0 means no form closure, 0.25 is the most balanced grasp possible with four contacts.
 
+Form closure says that no motion is free; it does not say that the jaws squeeze hard
+enough.  :func:`lift_forces` adds the jaw force: the normal forces with which the four
+tips hold the lifted part against gravity when each jaw pushes with a finite force
+(formulations/form_closure.md, "Held when lifted").
+
 Frame and units: points in mm in the (x, z) plane, torques counter-clockwise positive
 (``a x b = a_x b_z - a_z b_x``, the same convention as :mod:`gripalign_opt.toppling`),
 torque rows divided by the part's characteristic length (mm) so ``W`` is dimensionless.
@@ -34,12 +39,15 @@ __all__ = [
     "signed_minors",
     "form_closure_minors",
     "normals_span",
+    "lift_forces",
     "ClosureResult",
     "ClosureLP",
     "closure_margin",
 ]
 
 _N_CONTACTS = 4
+#: A tip force (part weights) at or below this is no force: the tip would leave the part.
+LIFT_TOL = 1e-9
 
 
 def _as_array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
@@ -246,6 +254,72 @@ def normals_span(normals: Any, *, tol: float = 1e-9) -> bool:
     ang = np.sort(np.arctan2(n[:, 1], n[:, 0]))
     gaps = np.diff(np.concatenate([ang, [ang[0] + 2 * math.pi]]))
     return bool(gaps.max() <= math.pi + tol)
+
+
+def lift_forces(W: Any, force_weights: float) -> np.ndarray:
+    """Normal forces (part weights) of four frictionless tips holding the lifted part.
+
+    Off the table the part hangs in the four tips: gravity (one part weight, down, at the
+    COM) is balanced by the normal forces ``lam``, and each jaw pushes with
+    ``force_weights`` part weights, the right jaw (tips A and B) toward -x::
+
+        W @ lam = (0, 1, 0),    lam_A n_x,A + lam_B n_x,B = -force_weights
+
+    (the left jaw's x force follows from the first row).  Four equations, four unknowns:
+    in form closure ``W`` has rank 3 and a positive null vector, which the jaw row does not
+    annihilate (A and B face the right jaw, n_x < 0), so ``lam`` is unique.  The part is
+    held iff every ``lam_k > 0``; a negative one is a tip that would have to pull, and the
+    part slides off it (formulations/form_closure.md, "Held when lifted").  Tip friction
+    can only help; this is the frictionless case, the one form closure is about.
+
+    Parameters
+    ----------
+    W : array_like, shape (..., 3, 4)
+        Wrench matrices (:func:`wrench_matrix`), columns in the roles (A, A', B, B').
+    force_weights : float
+        Push of each jaw, in part weights (``Problem.jaw_force_weights``).
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``lam`` in part weights; NaN where the system is singular (no form closure).
+
+    Examples
+    --------
+    A diamond held at four points: a strong grip holds it, a weak one needs the upper
+    tips to pull.
+
+    >>> pts = [[0.7, -0.3], [-0.7, -0.3], [0.7, 0.3], [-0.7, 0.3]]   # A, A', B, B'
+    >>> nrm = [[-1, 1], [1, 1], [-1, -1], [1, -1]]
+    >>> W = wrench_matrix(pts, nrm, [0, 0], 1.0)
+    >>> lift_forces(W, 10.0).round(3)
+    array([7.425, 7.425, 6.718, 6.718])
+    >>> lift_forces(W, 0.2).round(3)
+    array([ 0.495,  0.495, -0.212, -0.212])
+    """
+    W = np.asarray(W, dtype=float)
+    if W.shape[-2:] != (3, _N_CONTACTS):
+        raise GripAlignError(f"W: expected wrench matrices of shape (..., 3, 4), got {W.shape}")
+    F = float(force_weights)
+    if not (math.isfinite(F) and F > 0):
+        raise GripAlignError(f"force_weights: must be a finite number > 0, got {force_weights!r}")
+    return _lift_solve(W, F)
+
+
+def _lift_solve(W: np.ndarray, F: float) -> np.ndarray:
+    """:func:`lift_forces` without the checks (the judge's and the sampler's batches)."""
+    M = np.zeros(W.shape[:-2] + (4, 4))
+    M[..., :3, :] = W
+    M[..., 3, 0], M[..., 3, 2] = W[..., 0, 0], W[..., 0, 2]
+    rhs = np.zeros(W.shape[:-2] + (4, 1))
+    rhs[..., 1, 0], rhs[..., 3, 0] = 1.0, -F
+    det = np.linalg.det(M)
+    scale = np.prod(np.linalg.norm(M, axis=-1), axis=-1)
+    bad = ~(np.abs(det) > 1e-12 * scale)
+    M[bad] = np.eye(4)
+    lam = np.linalg.solve(M, rhs)[..., 0]
+    lam[bad] = np.nan
+    return lam
 
 
 def _row_space_basis(W: np.ndarray, cut: float) -> np.ndarray:

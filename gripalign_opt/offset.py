@@ -24,7 +24,7 @@ import numpy as np
 from ._distinct import distinct_rows, sorted_unique, unique_rows
 from ._threads import thread_map
 from .accessibility import gap, gap_grid
-from .closure import form_closure_minors
+from .closure import LIFT_TOL, form_closure_minors, lift_forces
 from .design import Design
 from .geometry import (_chord_end, _right_chords, com_position, rotated_vertices,
                        vertex_functions)
@@ -52,7 +52,7 @@ OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early
             "ejected: A passes over the part (16)", "A' leaves e_n",
             "falls away from A (theta_T/theta_E)", "no form closure",
             "stalls: wedged jam (15w)", "A leaves after first contact",
-            "A' leaves after first contact")
+            "A' leaves after first contact", "slips when lifted")
 _CODE = {name: i for i, name in enumerate(OUTCOMES)}
 _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
                           _CODE["stalls: rolling condition (15) fails"],
@@ -1152,8 +1152,19 @@ def _default_reach_mm(problem: Problem) -> float:
     return float(np.ptp(problem.vertices[:, 1]) + np.ptp(problem.vertices[:, 0]))
 
 
+def _grasp_fault(design: Design) -> str | None:
+    """Why the four-tip grasp does not hold the part: "no form closure", "slips when
+    lifted" (the jaw force cannot hold it off the table, ``closure.lift_forces``), or None."""
+    W = design.wrench()
+    if not form_closure_minors(W):
+        return "no form closure"
+    lam = lift_forces(W, design.problem.jaw_force_weights)
+    return None if bool(np.min(lam) > LIFT_TOL) else "slips when lifted"
+
+
 def _closure_ok(design: Design) -> bool:
-    return bool(form_closure_minors(design.wrench()))
+    """The four tips hold the part: form closure, and held when lifted."""
+    return _grasp_fault(design) is None
 
 
 def window_batch(problem: Problem, designs: list[Design], *,
@@ -1329,8 +1340,9 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     nB, thB = _contact(problem, a([dA + d]), a([dB + d]), a([xAB]), "right", theta)
     nBp, thBp = _contact(problem, a([dAp + d]), a([dBp + d]), a([xApBp]), "left", theta)
     below = a([min(dA, dAp, dB, dBp) + d <= 0])
+    fault = _grasp_fault(design)
     code, final, who = _classify(problem, theta, below, push_bad, kf, why, nB, thB, nBp, thBp,
-                                 a([_closure_ok(design)]))
+                                 a([fault is None]))
     w = int(who[0])
     th1 = float(min(thB[0], thBp[0]))
     align = 1 if d == 0.0 else 2
@@ -1343,10 +1355,12 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         tBp = _contact(problem, dAp + sk, dBp + sk, np.full(K, xApBp), "left", theta)[1]
         c2, f2, al2, l2 = _continue(problem, a([d]), s, ok, tB[None], tBp[None], a([w]),
                                     a([[dA, dAp, dB, dBp]]), fr[:, 1])
-        if _closure_ok(design) or c2[0] != _CODE[ALIGNED]:
+        if fault is None or c2[0] != _CODE[ALIGNED]:
             code, final, align, lift = c2, f2, int(al2[0]), float(l2[0])
     name = {0: "B", 1: "B_prime"}.get(w)
     out = OUTCOMES[int(code[0])]
+    if out == "no form closure" and fault is not None:
+        out = fault
     return OffsetOutcome(d, out, math.degrees(float(final[0])), name,
                          None if name is None else math.degrees(th1),
                          None if out != ALIGNED else ("strict" if align == 1 else "settled"),

@@ -27,8 +27,10 @@ import numpy as np
 
 from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
                           _closure_arrays, _closure_columns, _heights_offsets, _judge,
-                          _pair_conditions, _PAIR_CONDITIONS, _Verdicts, _wrench_columns)
+                          _lift_arrays, _lift_columns, _pair_conditions, _PAIR_CONDITIONS,
+                          _Verdicts, _wrench_columns)
 from ._threads import default_workers, thread_map
+from .closure import LIFT_TOL
 from .offset import LATTICE_MM, theta_grid
 from .design import Contact, Design
 from .errors import GripAlignError
@@ -211,20 +213,23 @@ def _fast(problem: Problem, pts: dict[str, _Points], theta: np.ndarray, fr: np.n
         ca, cap, cb, cbp = (np.concatenate(c) for c in zip(*(
             (np.full(bs.size * bps.size, a), np.full(bs.size * bps.size, ap),
              np.repeat(bs, bps.size), np.tile(bps, bs.size)) for a, ap, bs, bps in block)))
-        ok, margin = _closure_columns(*(tuple(c[i] for c in cols[r]) for r, i in
-                                        (("A", ca), ("A_prime", cap), ("B", cb),
-                                         ("B_prime", cbp))))
-        return np.column_stack([ca, cap, cb, cbp])[ok].astype(np.int32), margin[ok]
+        four = [tuple(c[i] for c in cols[r]) for r, i in
+                (("A", ca), ("A_prime", cap), ("B", cb), ("B_prime", cbp))]
+        ok, margin = _closure_columns(*four)
+        lift = _lift_columns(*four, problem.jaw_force_weights, ok)
+        ok &= lift > LIFT_TOL
+        return np.column_stack([ca, cap, cb, cbp])[ok].astype(np.int32), margin[ok], lift[ok]
 
     blocks = [b for b in blocks if b]
     checks = sum(bs.size * bps.size for b in blocks for _, _, bs, bps in b)
     found = thread_map(closes, blocks, workers)
     out = np.concatenate([f[0] for f in found]) if found else np.zeros((0, 4), dtype=np.int32)
     closure_margin = np.concatenate([f[1] for f in found]) if found else np.zeros(0)
+    lift = np.concatenate([f[2] for f in found]) if found else np.zeros(0)
     if progress:
         progress(1)
     memo = _SearchMemo(theta, fr, len(A), pc, _positions(uA, len(A)), len(B), condB,
-                       _positions(uAp, len(Ap)), len(Bp), condBp, out, closure_margin)
+                       _positions(uAp, len(Ap)), len(Bp), condBp, out, closure_margin, lift)
     return out, iA.size, int(feas.sum()), int(nB), int(nBp), int(checks), memo
 
 
@@ -239,8 +244,8 @@ def _positions(rows: np.ndarray, n: int) -> np.ndarray:
 class _SearchMemo:
     """The conditions the fast search evaluated, for the judge: the pair conditions of
     every (A', A) pair (pair index ``ap * n_A + a``) and the accessibility of every B (B')
-    tried with an A (A') of a feasible pair, and the form-closure margins of the solutions
-    ``sols`` (in their order).  They are the outputs of the judge's own functions on the
+    tried with an A (A') of a feasible pair, and the form-closure margins and lift forces
+    of the solutions ``sols`` (in their order).  They are the outputs of the judge's own functions on the
     judge's grid (the closure test element by element), so the judge takes them instead
     of evaluating them again (:func:`~gripalign_opt.certificate._judge`'s ``known``)."""
 
@@ -256,6 +261,7 @@ class _SearchMemo:
     acc_B_prime: tuple
     sols: np.ndarray
     closure_margin: np.ndarray
+    lift: np.ndarray
 
     def known(self, sols: np.ndarray, theta: np.ndarray, friction: np.ndarray,
               start: int | None = None) -> dict | None:
@@ -271,6 +277,7 @@ class _SearchMemo:
         n = sols.shape[0]
         if start is not None and np.array_equal(self.sols[start:start + n], sols):
             out["closure"] = (np.ones(n, dtype=bool), self.closure_margin[start:start + n])
+            out["lift"] = self.lift[start:start + n]
         return out
 
 
@@ -325,7 +332,8 @@ def _closes(problem, pts, a, ap, b, bp) -> bool:
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     P = np.array([[[A.x[a], A.z[a]], [Ap.x[ap], Ap.z[ap]], [B.x[b], B.z[b]], [Bp.x[bp], Bp.z[bp]]]])
     E = np.array([[A.edge[a], Ap.edge[ap], B.edge[b], Bp.edge[bp]]])
-    return bool(_closure_arrays(problem, P, E)[0][0])
+    ok = _closure_arrays(problem, P, E)[0]
+    return bool(ok[0] and _lift_arrays(problem, P, E, ok)[0] > LIFT_TOL)
 
 
 def _candidate_ok(problem: Problem, pts: dict[str, _Points], a: int, ap: int, b: int, bp: int,
@@ -636,7 +644,8 @@ def _no_solution_message(stage: str | None, s: SamplerStats) -> str:
                           "to theta_d for every friction value in the bounds",
         "accessible B": "every B tip would be hit by the part before theta_d",
         "accessible B'": "every B' tip would be hit by the part before theta_d",
-        "form closure": f"none of the {s.closure_checks} four-tip sets gives form closure",
+        "form closure": f"none of the {s.closure_checks} four-tip sets gives form closure "
+                        "that holds the lifted part at the jaw force",
     }
     return "no solution: " + why.get(stage, "no candidate survived")
 

@@ -22,8 +22,8 @@ from scipy.spatial import ConvexHull
 
 from gripalign_opt import closure as closure_mod
 from gripalign_opt.closure import (ClosureLP, ClosureResult, closure_margin,
-                                   form_closure_minors, normals_span, signed_minors,
-                                   wrench_matrix)
+                                   form_closure_minors, lift_forces, normals_span,
+                                   signed_minors, wrench_matrix)
 from gripalign_opt.errors import GripAlignError
 
 N_RANDOM_FREE = 1500      # random points with random unit normals
@@ -529,3 +529,53 @@ def test_import_does_not_import_cvxpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=60)
     assert out.stdout.strip() == "False"
+
+
+# --------------------------------------------------------------------------- held when lifted
+
+def _lift_by_lp(W: np.ndarray, F: float) -> float | None:
+    """max min_k lam_k over the lifted part's balance (scipy's HiGHS, not the package):
+    W lam = (0, 1, 0), lam_A n_x,A + lam_B n_x,B = -F.  None if no balance exists."""
+    from scipy.optimize import linprog
+
+    A_eq = np.zeros((4, 5))
+    A_eq[:3, :4] = W
+    A_eq[3, [0, 2]] = W[0, [0, 2]]
+    res = linprog(np.r_[np.zeros(4), -1.0], A_ub=np.hstack([-np.eye(4), np.ones((4, 1))]),
+                  b_ub=np.zeros(4), A_eq=A_eq, b_eq=[0.0, 1.0, 0.0, -F],
+                  bounds=[(None, None)] * 5, method="highs")
+    return float(res.x[-1]) if res.status == 0 else None
+
+
+def test_lift_forces_balance_the_lifted_part_and_match_an_lp(lp):
+    # random contacts on random convex parts in form closure, A and B facing the right jaw
+    rng = np.random.default_rng(11)
+    n = 0
+    while n < 300:
+        pts, nrm, com, L = _random_polygon_contacts(rng)
+        W = wrench_matrix(pts, nrm, com, L)
+        if not (form_closure_minors(W) and W[0, 0] < 0 and W[0, 2] < 0):
+            continue
+        F = float(rng.uniform(0.5, 20.0))
+        lam = lift_forces(W, F)
+        # the balance itself: gravity (one weight, down) and the right jaw's push
+        assert np.allclose(W @ lam, [0.0, 1.0, 0.0], atol=1e-9)
+        assert abs(lam[0] * W[0, 0] + lam[2] * W[0, 2] + F) < 1e-9
+        # unique, so the LP's best smallest force is min(lam)
+        assert _lift_by_lp(W, F) == pytest.approx(lam.min(), abs=1e-7)
+        n += 1
+    # a stronger grip only adds internal force: the smallest force grows with F
+    lam_int = signed_minors(W)
+    lam_int = lam_int / lam_int.sum()
+    d = lift_forces(W, 2 * F) - lift_forces(W, F)
+    assert np.allclose(d / d.sum(), lam_int, atol=1e-9)
+
+
+def test_lift_forces_nan_without_form_closure_and_reject_bad_input():
+    pts = [[1, 0], [0, 1], [-1, 0], [0, -1]]           # square midpoints: rank 2
+    nrm = [[-1, 0], [0, -1], [1, 0], [0, 1]]
+    assert np.isnan(lift_forces(wrench_matrix(pts, nrm, [0, 0], 1.0), 10.0)).all()
+    with pytest.raises(GripAlignError, match="force_weights"):
+        lift_forces(np.zeros((3, 4)), 0.0)
+    with pytest.raises(GripAlignError, match="W: "):
+        lift_forces(np.zeros((3, 3)), 1.0)

@@ -314,7 +314,7 @@ def test_cached_path_two_gives_the_uncached_windows():
     plain = _engine(p, ds)
     plain._p2c = None
     assert all(np.array_equal(a, b) for a, b in zip((lo, hi), plain.windows(3.0)))
-    ends = [(d, h) for d, h in zip(ds, hi) if 0 < h < 3.0][::30]
+    ends = [(d, h) for d, h in zip(ds, hi) if 0 < h < 3.0][::20]
     assert len(ends) >= 5
     for d, h in ends:
         assert offset_response(p, d, h).aligned

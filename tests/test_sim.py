@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from gripalign_opt import GripAlignError, example_design, load_problem, offset_response
+from gripalign_opt import GripAlignError, certify, example_design, load_problem, offset_response
 from gripalign_opt.design import Design
 from gripalign_opt.sim import OUTCOMES, simulate
 from gripalign_opt.sim._scene import G_MM_S2, Jaw, Scene, polygon_mass_properties
@@ -394,3 +394,81 @@ def test_optimised_fig11_window_ends_agree_with_the_simulation(fig11_optimum):
     r = sweep(d.problem, d, offsets=[lo - 0.05, lo, hi, hi + 0.1], trials=4, processes=1,
               progress=False, seed=0)
     assert r.settled_rate.tolist() == [0.0, 1.0, 1.0, 0.0], r.to_dict()["counts"]
+
+
+def _tip_friction_to_hold(design: Design) -> float:
+    """Smallest tip friction (to 1e-4) with which the four tips hold the lifted part, each
+    jaw pushing ``jaw_force_weights`` part weights: an LP with friction cones (scipy),
+    independent of the package's frictionless ``lift_forces``."""
+    from scipy.optimize import linprog
+
+    p = design.problem
+    W = design.wrench()
+    n, tau = W[:2].T, W[2]
+    t = np.column_stack([-n[:, 1], n[:, 0]])          # unit tangents
+    com = np.array([math.cos(p.theta_d) * p.com[0] - math.sin(p.theta_d) * p.com[1],
+                    math.sin(p.theta_d) * p.com[0] + math.cos(p.theta_d) * p.com[1]])
+    r = np.array([[design.tips[k].x, design.tips[k].z] for k in ("A", "A_prime", "B",
+                                                                 "B_prime")]) - com
+    tau_t = (r[:, 0] * t[:, 1] - r[:, 1] * t[:, 0]) / p.char_length
+
+    def holds(mu: float) -> bool:
+        # unknowns: normal forces c (4), tangential forces f (4); |f| <= mu c
+        A_eq = np.zeros((4, 8))
+        A_eq[0, :4], A_eq[0, 4:] = n[:, 0], t[:, 0]
+        A_eq[1, :4], A_eq[1, 4:] = n[:, 1], t[:, 1]
+        A_eq[2, :4], A_eq[2, 4:] = tau, tau_t
+        A_eq[3, [0, 2]], A_eq[3, [4, 6]] = n[[0, 2], 0], t[[0, 2], 0]
+        A_ub = np.vstack([np.hstack([-mu * np.eye(4), np.eye(4)]),
+                          np.hstack([-mu * np.eye(4), -np.eye(4)])])
+        res = linprog(np.zeros(8), A_ub=A_ub, b_ub=np.zeros(8), A_eq=A_eq,
+                      b_eq=[0.0, 1.0, 0.0, -p.jaw_force_weights],
+                      bounds=[(0, None)] * 4 + [(None, None)] * 4, method="highs")
+        return res.status == 0
+
+    lo, hi = 0.0, 1.0
+    if holds(lo):
+        return 0.0
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if holds(mid) else (mid, hi)
+    return hi
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_grasp_whose_tip_would_have_to_pull_slips_when_lifted(engine):
+    """A lever design in form closure whose frictionless tips cannot hold it off the table
+    at the jaw force (B would have to pull): the certificate rejects it ("held when
+    lifted"), and in simulation it slips when lifted unless the tip friction is above what
+    a friction-cone LP says it needs; a design of the same part whose tips all push holds
+    without friction."""
+    p = load_problem("lever")
+    slips = Design.from_heights(p, 7.309, 4.74, 9.523, 19.285)
+    holds = Design.from_heights(p, 6.879, 4.76, 9.543, 19.305)
+    c = certify(p, slips)
+    assert [x.name for x in c.failed] == ["held when lifted"] and c.closure_margin > 0
+    assert certify(p, holds, window=False).valid
+    assert offset_response(p, slips, 0.0).outcome == "slips when lifted"
+    mu_need = _tip_friction_to_hold(slips)
+    assert 0.02 < mu_need < p.friction.mu_t_max       # inside the bounds: friction decides
+    assert _tip_friction_to_hold(holds) == 0.0
+    mu_s = 0.1
+    for mu_t, ok in ((0.0, False), (mu_need - 0.015, False), (mu_need + 0.015, True)):
+        r = simulate(p, slips, engine=engine, mu_s=mu_s, mu_t=mu_t)
+        assert r.success is ok, (mu_t, r)
+        if not ok:   # B lets go as the part turns in the other three
+            assert r.outcome == "shifted" and "B" not in r.lifted_contacts, r
+    r = simulate(p, holds, engine=engine, mu_s=mu_s, mu_t=0.0)
+    assert r.outcome == "success", r
+
+
+@pytest.mark.xfail(strict=True, reason="known model gap (formulations/simulation.md, 'δ < 0 "
+                   "when A' is near the table'): below 0 the model lets the jaws stall at the "
+                   "first contact, but here closing squeezes the part up off the table")
+def test_model_and_simulation_agree_below_zero_on_many_vertices():
+    p = load_problem("many_vertices")
+    d = Design.from_heights(p, 34.6, 3.391, 20.899, 24.902)   # the optimiser's design
+    f = p.friction
+    model = offset_response(p, d, -1.0)
+    r = simulate(p, d, offset_mm=-1.0, mu_s=0.5 * f.mu_s_max, mu_t=0.5 * f.mu_t_max)
+    assert model.aligned == r.settled, (model.outcome, r.outcome)

@@ -152,7 +152,7 @@ def make_world(engine: str, scene: Scene, **opts: Any):
 def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
              engine: str = "pymunk", mu_s: float | None = None, mu_t: float | None = None,
              seed: int | None = None, trajectory: bool = False, tip_radius: float = 0.5,
-             force_weights: float = 10.0, speed: float = 10.0, thickness: float = 10.0,
+             force_weights: float | None = None, speed: float = 10.0, thickness: float = 10.0,
              density: float = 2.7e-3, lift_mm: float = 3.0, engine_options: dict | None = None
              ) -> SimResult:
     """Simulate the jaws closing on the part with the gripper shifted by ``offset_mm``.
@@ -180,8 +180,8 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
         Radius of the round tips (mm); each tip centre sits this far off its design contact
         point along the edge normal, so the tips touch at the design points at theta_d.
     force_weights, speed, thickness, density, lift_mm
-        Drive force (part weights), free jaw speed (mm/s), plate thickness (mm), density
-        (g/mm^3), lift height (mm).
+        Drive force (part weights; default the model's ``problem.jaw_force_weights``),
+        free jaw speed (mm/s), plate thickness (mm), density (g/mm^3), lift height (mm).
     engine_options : dict, optional
         Passed to the engine's world (e.g. ``dt``).
 
@@ -204,6 +204,8 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
                              f"got {engine!r}")
     if design.problem is not problem and design.problem.to_dict() != problem.to_dict():
         raise GripAlignError("design: it belongs to another problem than the one given")
+    if force_weights is None:
+        force_weights = problem.jaw_force_weights
     rng = np.random.default_rng(seed)
     ds, dt_ = draw_friction(problem, rng)
     mu_s = ds if mu_s is None else mu_s
