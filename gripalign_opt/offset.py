@@ -52,7 +52,8 @@ OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early
             "ejected: A passes over the part (16)", "A' leaves e_n",
             "falls away from A (theta_T/theta_E)", "no form closure",
             "stalls: wedged jam (15w)", "A leaves after first contact",
-            "A' leaves after first contact", "slips when lifted")
+            "A' leaves after first contact", "slips when lifted",
+            "squeezed up off the table")
 _CODE = {name: i for i, name in enumerate(OUTCOMES)}
 _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
                           _CODE["stalls: rolling condition (15) fails"],
@@ -364,6 +365,46 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
         for j in range(3):
             flags[i, j + 1] = lam[j] < 0
     return broken[:E], jump | opens, zmin, flags
+
+
+#: Lattice steps from a stall at delta < 0 to the next point of the rising path (mm:
+#: PATH_STEP_MM), where :func:`_squeezed` looks (a point the window scan visits)
+_SQUEEZE_STEPS = int(round(PATH_STEP_MM / LATTICE_MM))
+
+
+def _squeezed(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, delta: np.ndarray,
+              h0: np.ndarray, right: np.ndarray, mu_t: np.ndarray) -> np.ndarray:
+    """For ``delta`` < 0 (M,), at the first fixturing contact with P on the table: whether
+    closing the jaws lifts the part off the table along path 1 (A, A' and the first
+    fixturing tip F) at some ``mu_t``, instead of stalling there
+    (formulations/offset_response.md, item 5, "δ < 0").
+
+    ``th_a``, ``th_b`` (M,): F's first-contact angles (rad) at ``delta`` and one path step
+    lower, ``delta - PATH_STEP_MM`` (P raised by that step); ``h0`` (3, M): the nominal
+    heights of A, A', F; ``right`` (3, M): their sides.  The part rises when that step is
+    no fold and does not open the jaws and, at some ``mu_t``, every normal force of the
+    three-tip balance with P off the table is >= 0 (item 5b's balance).
+    """
+    out = np.zeros(th_a.size, dtype=bool)
+    go = np.flatnonzero(np.isfinite(th_a) & np.isfinite(th_b))
+    if go.size:
+        # first the jaws alone (the numbers of _path_points' own test): most stalls are
+        # the jaws having to open, and the forces cost the most
+        E = go.size
+        th = np.concatenate([th_a[go], th_b[go]])
+        sab = np.concatenate([delta[go], delta[go] - PATH_STEP_MM])
+        V = rotated_vertices(problem, th)
+        xr = _chord_end(V, np.concatenate([h0[0, go], h0[0, go]]) + sab, "right")[0]
+        xl = _chord_end(V, np.concatenate([h0[1, go], h0[1, go]]) + sab, "left")[0]
+        w = xr - xl
+        go = go[(w[E:] <= w[:E] + 1e-9) & (np.abs(th[E:] - th[:E]) <= _JUMP)]
+    if go.size:
+        broken, step, _, flags = _path_points(problem, th_a[go], th_b[go], delta[go],
+                                              delta[go] - PATH_STEP_MM, h0[:, go],
+                                              right[:, go], np.unique(mu_t))
+        free = ~flags.any(axis=1)        # (n_mu, M): no tip leaves, no lock
+        out[go] = ~broken & ~step & free.any(axis=0)
+    return out
 
 
 _FLAG_BITS = 52   # flag bits per float of a packed record (exact integers in a float64)
@@ -829,6 +870,8 @@ class _WindowEngine:
         self.t1l, t1l = unique_rows(self.pair, self.bpid)
         self.it1 = np.column_stack([t1r, t1l])
         self._t1c = (_Cache(2, n_ids=len(self.t1r)), _Cache(2, n_ids=len(self.t1l)))
+        # and so does whether closing squeezes the part up off the table for delta < 0
+        self._sqc = (_Cache(1, n_ids=len(self.t1r)), _Cache(1, n_ids=len(self.t1l)))
         # path 2 depends on (F's side, F's height, F2's combination, where path 1 ended)
         self._n_fh = max(self.hr.size, self.hl.size)
         n_ids = 2 * _K1_MAX * self._n_fh * max(len(self.cb), len(self.cbp))
@@ -898,6 +941,18 @@ class _WindowEngine:
         code, final, who = _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
                                      pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
                                      bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
+        if self.continuation:
+            neg = np.flatnonzero((js < 0) & (code == _CODE[ALIGNED]) & (who >= 0)
+                                 & (np.minimum(bc[:, 1], bpc[:, 1]) > 0))
+            if neg.size:
+                sq = np.empty(neg.size, dtype=bool)
+                for side in (0, 1):
+                    m = who[neg] == side
+                    if m.any():
+                        rr = rows[neg[m]]
+                        sq[m] = self._sqc[side].get(self.it1[rr, side], js[neg[m]],
+                                                    self._squeeze_fn(side), 0) != 0
+                code[neg] = np.where(sq, _CODE["squeezed up off the table"], code[neg])
         go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
                             & self.continuation)
         if go.size:
@@ -982,6 +1037,26 @@ class _WindowEngine:
             return _t1(self.problem, th, s, ok, d, pr[:, 0], pr[:, 1],
                        hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t,
                        points)
+        return compute
+
+    def _squeeze_fn(self, side: int):
+        """:func:`_squeezed` of path-1 ids (the toppling pair and F's combination, F = B
+        for side 0) at offsets d < 0, as a column for a :class:`_Cache`."""
+        def compute(i: np.ndarray, d: np.ndarray):
+            u = (self.t1r if side == 0 else self.t1l)[i]
+            comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
+            hs = self.hr if side == 0 else self.hl
+            cache = self._bc if side == 0 else self._bpc
+            fn = self._contact_fn("right" if side == 0 else "left")
+            jd = np.rint(d / LATTICE_MM).astype(np.int64)
+            th_a = cache.get(u[:, 1], jd, fn, 1)
+            th_b = cache.get(u[:, 1], jd - _SQUEEZE_STEPS, fn, 1)
+            pr = self.up[u[:, 0]]
+            h0 = np.stack([pr[:, 0], pr[:, 1], hs[comb[:, 1].astype(int)]])
+            right = np.stack([np.ones(i.size, bool), np.zeros(i.size, bool),
+                              np.full(i.size, side == 0)])
+            return _squeezed(self.problem, th_a, th_b, d, h0, right, self.mu_t
+                             ).astype(float)[:, None]
         return compute
 
     def _contact_fn(self, side: str):
@@ -1347,6 +1422,16 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     th1 = float(min(thB[0], thBp[0]))
     align = 1 if d == 0.0 else 2
     lift = 0.0
+    if continuation and d < 0 and w >= 0 and th1 > 0 and int(code[0]) == _CODE[ALIGNED]:
+        # does closing squeeze the part up off the table instead of stalling?
+        fB = w == 0
+        dX, dF, off = (dA, dB, xAB) if fB else (dAp, dBp, xApBp)
+        sb = d - PATH_STEP_MM
+        th_b = _contact(problem, a([dX + sb]), a([dF + sb]), a([off]),
+                        "right" if fB else "left", theta)[1]
+        if _squeezed(problem, a([th1]), th_b, a([d]), a([[dA], [dAp], [dF]]),
+                     a([[True], [False], [fB]]), fr[:, 1])[0]:
+            code = a([_CODE["squeezed up off the table"]])
     if continuation and _continues(d, w, th1, int(code[0])):
         s, _, ok = _path_s(a([d]))
         sk = s[0]

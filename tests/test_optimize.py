@@ -358,17 +358,17 @@ def _sampled_best(p, k, floor_mm, cap_mm):
 
 @pytest.mark.heavy
 def test_many_vertices_at_least_the_sampler_at_k20():
-    """The 12-vertex part: the best NLP solutions' certified windows are lopsided (the
-    certificate's continuation cuts the top end the NLP's stall rule keeps), and only
-    their own polish (``WIDE_PROMISE``) reaches the sampler's best at k = 20, a narrow
-    island at d_A' = 3.8 mm.  Only the sampled designs aligned at +-2 mm are scanned."""
+    """The 12-vertex part, the one whose windows below 0 the squeeze check cut (before it
+    the sampler's best at k = 20 was an island of > 2 mm that the simulation ejected from
+    -0.4 mm): the optimiser is at least the sampler's best at k = 20.  Only the sampled
+    designs aligned at +-0.8 mm are scanned."""
     p = load_problem("many_vertices")
     o = optimize_design(p)
     assert o.success and o.design.certificate.valid
-    # a design wider than 2 mm is aligned at +-2 mm: only those are scanned, and only to
-    # just past the optimiser's half-width (a wider one would fail the claim either way)
-    s_hw = _sampled_best(p, 20, 2.0, o.half_width_mm + 0.05)
-    assert s_hw > 2.0   # the island is there: the claim has teeth
+    # a design wider than 0.8 mm is aligned at +-0.8 mm: only those are scanned, and only
+    # to just past the optimiser's half-width (a wider one would fail the claim either way)
+    s_hw = _sampled_best(p, 20, 0.8, o.half_width_mm + 0.05)
+    assert s_hw > 0.8   # the sampler comes close: the claim has teeth
     assert o.half_width_mm >= s_hw - 0.02, (o.half_width_mm, s_hw)
 
 

@@ -462,13 +462,21 @@ def test_a_grasp_whose_tip_would_have_to_pull_slips_when_lifted(engine):
     assert r.outcome == "success", r
 
 
-@pytest.mark.xfail(strict=True, reason="known model gap (formulations/simulation.md, 'δ < 0 "
-                   "when A' is near the table'): below 0 the model lets the jaws stall at the "
-                   "first contact, but here closing squeezes the part up off the table")
-def test_model_and_simulation_agree_below_zero_on_many_vertices():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_below_zero_closing_squeezes_the_part_up_where_the_model_says(engine):
+    """many_vertices' design of the optimiser before the squeeze check (model window then
+    [-3.39, +2.845] mm): below about -0.35 mm closing lifts the part off the table along
+    A, A', B' instead of stalling at B''s first contact, and it spins out; the model's
+    check (offset_response.md item 5, delta < 0) says where."""
     p = load_problem("many_vertices")
-    d = Design.from_heights(p, 34.6, 3.391, 20.899, 24.902)   # the optimiser's design
+    d = Design.from_heights(p, 34.6, 3.391, 20.899, 24.902)
     f = p.friction
-    model = offset_response(p, d, -1.0)
-    r = simulate(p, d, offset_mm=-1.0, mu_s=0.5 * f.mu_s_max, mu_t=0.5 * f.mu_t_max)
-    assert model.aligned == r.settled, (model.outcome, r.outcome)
+    for delta, squeezed in ((-0.2, False), (-0.3, False), (-0.4, True), (-1.0, True)):
+        model = offset_response(p, d, delta)
+        assert (model.outcome == "squeezed up off the table") is squeezed, (delta, model)
+        assert model.aligned is not squeezed
+        r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=0.5 * f.mu_s_max,
+                     mu_t=0.5 * f.mu_t_max)
+        assert r.settled is not squeezed, (delta, r)
+        if squeezed:
+            assert r.outcome == "ejected" and r.p_lift_mm > 5.0, (delta, r)
