@@ -300,11 +300,15 @@ def _lift_columns(cA, cAp, cB, cBp, force_weights: float, ok: np.ndarray) -> np.
     return out
 
 
-def _lift_arrays(problem: Problem, P: np.ndarray, E: np.ndarray, ok: np.ndarray) -> np.ndarray:
-    """:func:`_lift_columns` for N contact sets (as :func:`_closure_arrays`)."""
+def _grasp_arrays(problem: Problem, P: np.ndarray, E: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Form closure and the lift forces of N contact sets, from one evaluation of their
+    wrench columns: ``(ok, margin)`` as :func:`_closure_arrays`, then the smallest lift
+    force (:func:`_lift_columns`; NaN without form closure)."""
     nx, nz, tau = _wrench_columns(problem, P, E)
     cols = [(nx[:, k], nz[:, k], tau[:, k]) for k in range(4)]
-    return _lift_columns(*cols, problem.jaw_force_weights, ok)
+    ok, margin = _closure_columns(*cols)
+    return ok, margin, _lift_columns(*cols, problem.jaw_force_weights, ok)
 
 
 def _closure_arrays(problem: Problem, P: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -545,8 +549,10 @@ def _judge(problem: Problem, P: np.ndarray, E: np.ndarray, W: np.ndarray, *,
     clear_role = np.argmin(sl, axis=1)
     clear = sl[np.arange(N), clear_role]
     hmin = H.min(axis=1)
-    fc_ok, fc_margin = known["closure"] if "closure" in known else _closure_arrays(problem, P, E)
-    lift = known["lift"] if "lift" in known else _lift_arrays(problem, P, E, fc_ok)
+    if "closure" in known and "lift" in known:
+        (fc_ok, fc_margin), lift = known["closure"], known["lift"]
+    else:
+        fc_ok, fc_margin, lift = _grasp_arrays(problem, P, E)
     ok = edges_ok.all(axis=1) & (clear >= -1e-9) & (hmin > 0) & fc_ok & (lift > LIFT_TOL)
     for name in _PAIR_CONDITIONS:
         ok &= pc[name][0][inv_p] > 0

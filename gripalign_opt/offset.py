@@ -941,9 +941,9 @@ class _WindowEngine:
         code, final, who = _classify(p, th, below, pc[:, 0].astype(bool), pc[:, 1].astype(int),
                                      pc[:, 2].astype(int), bc[:, 0].astype(int), bc[:, 1],
                                      bpc[:, 0].astype(int), bpc[:, 1], self.closure_ok[rows])
+        th1 = np.minimum(bc[:, 1], bpc[:, 1])
         if self.continuation:
-            neg = np.flatnonzero((js < 0) & (code == _CODE[ALIGNED]) & (who >= 0)
-                                 & (np.minimum(bc[:, 1], bpc[:, 1]) > 0))
+            neg = np.flatnonzero((js < 0) & (code == _CODE[ALIGNED]) & (who >= 0) & (th1 > 0))
             if neg.size:
                 sq = np.empty(neg.size, dtype=bool)
                 for side in (0, 1):
@@ -953,8 +953,7 @@ class _WindowEngine:
                         sq[m] = self._sqc[side].get(self.it1[rr, side], js[neg[m]],
                                                     self._squeeze_fn(side), 0) != 0
                 code[neg] = np.where(sq, _CODE["squeezed up off the table"], code[neg])
-        go = np.flatnonzero(_continues(js, who, np.minimum(bc[:, 1], bpc[:, 1]), code)
-                            & self.continuation)
+        go = np.flatnonzero(_continues(js, who, th1, code) & self.continuation)
         if go.size:
             r = rows[go]
             s, pj, ok = _path_lattice(js[go])
@@ -1022,37 +1021,40 @@ class _WindowEngine:
     def _unstack(out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return out[:, 0].astype(int), out[:, 1].astype(int)
 
+    def _path1(self, side: int, i: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Path 1 of ids ``i`` (toppling pair and F's combination, F = B for side 0): F's
+        combination ids and the nominal heights of A, A' and F (mm)."""
+        u = (self.t1r if side == 0 else self.t1l)[i]
+        comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
+        hs = self.hr if side == 0 else self.hl
+        pr = self.up[u[:, 0]]
+        return u[:, 1], pr[:, 0], pr[:, 1], hs[comb[:, 1].astype(int)]
+
     def _t1_fn(self, side: int):
         def compute(i: np.ndarray, d: np.ndarray):
-            u = (self.t1r if side == 0 else self.t1l)[i]
-            comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
-            hs = self.hr if side == 0 else self.hl
+            fid, dA, dAp, dF = self._path1(side, i)
             jd = np.rint(d / LATTICE_MM).astype(np.int64)
             s, pj, ok = _path_lattice(jd)
             th = self._path_angles(self._bc if side == 0 else self._bpc,
-                                   "right" if side == 0 else "left", u[:, 1], jd, pj)
-            pr = self.up[u[:, 0]]
+                                   "right" if side == 0 else "left", fid, jd, pj)
             points = None if self._e1 is None else \
                 self._points(self._e1[side], i * _N_STRIDES + _stride_code(d), pj)
-            return _t1(self.problem, th, s, ok, d, pr[:, 0], pr[:, 1],
-                       hs[comb[:, 1].astype(int)], np.full(i.size, side == 0), self.mu_t,
-                       points)
+            return _t1(self.problem, th, s, ok, d, dA, dAp, dF, np.full(i.size, side == 0),
+                       self.mu_t, points)
         return compute
 
     def _squeeze_fn(self, side: int):
         """:func:`_squeezed` of path-1 ids (the toppling pair and F's combination, F = B
         for side 0) at offsets d < 0, as a column for a :class:`_Cache`."""
         def compute(i: np.ndarray, d: np.ndarray):
-            u = (self.t1r if side == 0 else self.t1l)[i]
-            comb = self.cb[u[:, 1]] if side == 0 else self.cbp[u[:, 1]]
-            hs = self.hr if side == 0 else self.hl
+            fid, dA, dAp, dF = self._path1(side, i)
             cache = self._bc if side == 0 else self._bpc
             fn = self._contact_fn("right" if side == 0 else "left")
             jd = np.rint(d / LATTICE_MM).astype(np.int64)
-            th_a = cache.get(u[:, 1], jd, fn, 1)
-            th_b = cache.get(u[:, 1], jd - _SQUEEZE_STEPS, fn, 1)
-            pr = self.up[u[:, 0]]
-            h0 = np.stack([pr[:, 0], pr[:, 1], hs[comb[:, 1].astype(int)]])
+            th_a = cache.get(fid, jd, fn, 1)
+            th_b = cache.get(fid, jd - _SQUEEZE_STEPS, fn, 1)
+            h0 = np.stack([dA, dAp, dF])
             right = np.stack([np.ones(i.size, bool), np.zeros(i.size, bool),
                               np.full(i.size, side == 0)])
             return _squeezed(self.problem, th_a, th_b, d, h0, right, self.mu_t

@@ -26,9 +26,9 @@ from typing import Any, Callable
 import numpy as np
 
 from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
-                          _closure_arrays, _closure_columns, _heights_offsets, _judge,
-                          _lift_arrays, _lift_columns, _pair_conditions, _PAIR_CONDITIONS,
-                          _Verdicts, _wrench_columns)
+                          _closure_columns, _grasp_arrays, _heights_offsets, _judge,
+                          _lift_columns, _pair_conditions, _PAIR_CONDITIONS, _Verdicts,
+                          _wrench_columns)
 from ._threads import default_workers, thread_map
 from .closure import LIFT_TOL
 from .offset import LATTICE_MM, theta_grid
@@ -332,8 +332,8 @@ def _closes(problem, pts, a, ap, b, bp) -> bool:
     A, Ap, B, Bp = pts["A"], pts["A_prime"], pts["B"], pts["B_prime"]
     P = np.array([[[A.x[a], A.z[a]], [Ap.x[ap], Ap.z[ap]], [B.x[b], B.z[b]], [Bp.x[bp], Bp.z[bp]]]])
     E = np.array([[A.edge[a], Ap.edge[ap], B.edge[b], Bp.edge[bp]]])
-    ok = _closure_arrays(problem, P, E)[0]
-    return bool(ok[0] and _lift_arrays(problem, P, E, ok)[0] > LIFT_TOL)
+    ok, _, lift = _grasp_arrays(problem, P, E)
+    return bool(ok[0] and lift[0] > LIFT_TOL)
 
 
 def _candidate_ok(problem: Problem, pts: dict[str, _Points], a: int, ap: int, b: int, bp: int,
