@@ -13,6 +13,7 @@ more than ranking their few dozen toppling pairs.
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -53,7 +54,7 @@ OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early
             "falls away from A (theta_T/theta_E)", "no form closure",
             "stalls: wedged jam (15w)", "A leaves after first contact",
             "A' leaves after first contact", "slips when lifted",
-            "squeezed up off the table")
+            "squeezed up off the table", "held short of the pocket when lifted")
 _CODE = {name: i for i, name in enumerate(OUTCOMES)}
 _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
                           _CODE["stalls: rolling condition (15) fails"],
@@ -81,9 +82,9 @@ class OffsetOutcome:
     alignment : str or None
         For an aligned outcome: ``"strict"`` -- the part ends the closing in the four-tip
         pocket (delta = 0, or delta > 0 and the part rose into the raised pocket);
-        ``"settled"`` -- the jaws stall within tol of theta_d short of the pocket and the part
-        is assumed to settle into it when lifted (delta < 0: it drops ``-delta`` mm in the
-        jaws).  ``None`` otherwise.
+        ``"settled"`` -- the jaws stall within tol of theta_d short of the pocket and,
+        lifted, the part drops into it (delta < 0: ``-delta`` mm in the jaws; no three tips
+        hold it on the way at any tip friction).  ``None`` otherwise.
     lift_mm : float
         Height (mm) of P above the table at the end of closing.
     """
@@ -285,6 +286,46 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
                          watch)
 
 
+def _tip_frames(problem: Problem, theta: np.ndarray, s: np.ndarray, h0: np.ndarray,
+                right: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Where three tips touch the part at N path points: the part at angle ``theta`` (rad,
+    (N,); not finite: the path is broken there) in its on-table frame, tip c at height
+    ``h0[c] + s`` (mm) on the right (``right[c]``) or the left jaw.
+
+    Returns ``th`` (the angles, 0 where not finite), the rotated vertices ``V``, ``broken``
+    (N,): the angle or a tip's chord missing, and per tip the inward unit normal ``n`` and
+    the unit direction ``u`` of the edge it touches (3, N, 2), the contact point ``q``
+    (3, N, 2; relative to P) and its x (3, N; NaN where missing).
+    """
+    N = theta.size
+    th = np.where(np.isfinite(theta), theta, 0.0)
+    V = rotated_vertices(problem, th)
+    n = V.shape[1]
+    Vf = V.reshape(-1, 2)
+    base = np.arange(N) * n                       # row of point i's first vertex in Vf
+    broken = ~np.isfinite(theta)
+    nrm, us, qs, xs = (np.empty((3, N, 2)), np.empty((3, N, 2)), np.empty((3, N, 2)),
+                       np.empty((3, N)))
+    for ci in range(3):
+        h = h0[ci] + s
+        rt = right[ci]
+        if rt.all() or not rt.any():   # only the end the tip touches
+            x, e = _chord_end(V, h, "right" if rt.all() else "left")
+        else:
+            x, e = np.empty(N), np.empty(N, dtype=np.int64)
+            for side, rows in (("right", rt), ("left", ~rt)):
+                x[rows], e[rows] = _chord_end(V[rows], h[rows], side)
+        broken = broken | np.isnan(x) | (e < 0)
+        ee = np.maximum(e, 0)
+        a, b = Vf[base + ee], Vf[base + (ee + 1) % n]     # the edge's ends (N, 2)
+        ab = b - a   # the edge direction; its length written out (linalg.norm's sum, 5x faster)
+        u = ab / np.sqrt(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1])[:, None]
+        us[ci], nrm[ci, :, 0], nrm[ci, :, 1] = u, -u[:, 1], u[:, 0]
+        qs[ci, :, 0], qs[ci, :, 1] = np.nan_to_num(x), h
+        xs[ci] = x
+    return th, V, broken, nrm, us, qs, xs
+
+
 def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.ndarray,
                  s_b: np.ndarray, h0: np.ndarray, right: np.ndarray, mus: np.ndarray,
                  forces: list | None = None) -> tuple[np.ndarray, ...]:
@@ -303,44 +344,26 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
     E = th_a.size
     theta = np.concatenate([th_a, th_b])
     s = np.concatenate([s_a, s_b])
-    h0, right = np.concatenate([h0, h0], axis=1), np.concatenate([right, right], axis=1)
-    th = np.where(np.isfinite(theta), theta, 0.0)
-    V = rotated_vertices(problem, th)
-    n = V.shape[1]
-    Vf = V.reshape(-1, 2)
-    base = np.arange(2 * E) * n                   # row of point i's first vertex in Vf
+    th, V, broken, nrm, u, q, xs = _tip_frames(problem, theta, s,
+                                               np.concatenate([h0, h0], axis=1),
+                                               np.concatenate([right, right], axis=1))
     c, si = np.cos(th), np.sin(th)
-    cols_n, cols_t, q_all, xs = [], [], [], []
-    broken = ~np.isfinite(theta)
+    cols_n, cols_t, q_all = [], [], []
     for ci in range(3):
-        h = h0[ci] + s
-        rt = right[ci]
-        if rt.all() or not rt.any():   # only the end the tip touches
-            x, e = _chord_end(V, h, "right" if rt.all() else "left")
-        else:
-            x, e = np.empty(2 * E), np.empty(2 * E, dtype=np.int64)
-            for side, rows in (("right", rt), ("left", ~rt)):
-                x[rows], e[rows] = _chord_end(V[rows], h[rows], side)
-        broken = broken | np.isnan(x) | (e < 0)
-        ee = np.maximum(e, 0)
-        a, b = Vf[base + ee], Vf[base + (ee + 1) % n]     # the edge's ends (2E, 2)
-        ab = b - a   # the edge direction; its length written out (linalg.norm's sum, 5x faster)
-        u = ab / np.sqrt(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1])[:, None]
-        q = np.stack([np.nan_to_num(x), h], axis=-1)
         # the tip's place along its edge, in body coordinates (the rotation undone): the
         # friction on the part points the way the tip slides over it, towards b
-        along = (c * q[:, 0] + si * q[:, 1]) * (c * u[:, 0] + si * u[:, 1]) + \
-            (-si * q[:, 0] + c * q[:, 1]) * (-si * u[:, 0] + c * u[:, 1])
+        along = (c * q[ci, :, 0] + si * q[ci, :, 1]) * (c * u[ci, :, 0] + si * u[ci, :, 1]) + \
+            (-si * q[ci, :, 0] + c * q[ci, :, 1]) * (-si * u[ci, :, 0] + c * u[ci, :, 1])
         d = along[E:] - along[:E]
         sigma = np.sign(np.where(np.abs(d) > 1e-12, d, 0.0))
-        cols_n.append(np.stack([-u[:E, 1], u[:E, 0]], axis=-1))    # inward normal
-        cols_t.append(sigma[:, None] * u[:E])
-        q_all.append(q[:E])
-        xs.append(x)
+        cols_n.append(nrm[ci, :E])
+        cols_t.append(sigma[:, None] * u[ci, :E])
+        q_all.append(q[ci, :E])
     t = com_position(problem, th[:E])[:, 0]
     rhs = np.stack([np.zeros_like(t), np.ones_like(t), t])  # minus the weight's wrench
     # kinematic failures, whatever the friction
     jump = np.abs(th[E:] - th[:E]) > _JUMP
+    right = np.concatenate([right, right], axis=1)
     xr = np.where(right[0], xs[0], np.where(right[1], xs[1], xs[2]))
     xl = np.where(~right[0], xs[0], np.where(~right[1], xs[1], xs[2]))
     w = np.where(broken, np.nan, xr - xl)    # jaw opening, up to a constant
@@ -405,6 +428,93 @@ def _squeezed(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, delta: np.nd
         free = ~flags.any(axis=1)        # (n_mu, M): no tip leaves, no lock
         out[go] = ~broken & ~step & free.any(axis=0)
     return out
+
+
+#: The 4-column bases of the six friction-cone edges of three tips (:func:`_held`)
+_BASES = np.array(list(itertools.combinations(range(6), 4)))
+_HOLD_EPS = 1e-9        # of a basic solution's entries, in part weights
+
+
+def _held(nrm: np.ndarray, u: np.ndarray, q: np.ndarray, t: np.ndarray, right: np.ndarray,
+          S: float, mu: np.ndarray) -> np.ndarray:
+    """Whether three tips with friction ``mu`` (E,) can hold the lifted part at rest, each
+    jaw pushing with ``S`` part weights: tip frames ``nrm``, ``u``, ``q`` (3, E, 2) as
+    :func:`_tip_frames` gives them, COM x ``t`` (E,) relative to P, sides ``right`` (3, E).
+
+    Forces f_c = a_c (n_c + mu u_c) + b_c (n_c - mu u_c), a, b >= 0 (the friction cones),
+    balance the weight and the right jaw's push: four equations in six unknowns, feasible
+    iff some basis of four cone edges gives a solution >= 0 (formulations/
+    offset_response.md, item 5, "δ < 0", lifted).
+    """
+    E = t.size
+    G = np.empty((E, 4, 6))
+    for c in range(3):
+        for j, sg in enumerate((1.0, -1.0)):
+            f = nrm[c] + (sg * mu)[:, None] * u[c]
+            k = 2 * c + j
+            G[:, 0, k], G[:, 1, k] = f[:, 0], f[:, 1]
+            G[:, 2, k] = q[c, :, 0] * f[:, 1] - q[c, :, 1] * f[:, 0]
+            G[:, 3, k] = np.where(right[c], f[:, 0], 0.0)
+    B = np.moveaxis(G[:, :, _BASES], 2, 1)            # (E, 15, 4, 4)
+    det = np.linalg.det(B)
+    scale = np.prod(np.linalg.norm(B, axis=-2), axis=-1)
+    ok = np.abs(det) > 1e-12 * scale
+    B[~ok] = np.eye(4)
+    rhs = np.stack([np.zeros(E), np.ones(E), t, np.full(E, -float(S))], axis=-1)
+    x = np.linalg.solve(B, np.broadcast_to(rhs[:, None, :, None], B.shape[:2] + (4, 1)))
+    return (ok & (x[..., 0] >= -_HOLD_EPS).all(axis=-1)).any(axis=-1)
+
+
+def _settle_s(delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The points of the drop into the pocket from stalls at offsets ``delta`` < 0 (mm),
+    shape (M,): the multiples of ``PATH_STEP_MM`` from the one at or below ``delta`` up to
+    0 (the pocket, last).  Returns ``s`` (M, K) mm, their lattice indices and a mask.
+
+    Fixed points, not ``delta`` itself: an offset's points then include those of every
+    offset above it, so an offset held short implies every one below it (the window scan
+    and its bisection rely on that), and each point's verdict can be cached.  Starting at
+    or below ``delta`` errs on the safe side by less than one step.
+    """
+    delta = np.asarray(delta, dtype=float)
+    n = np.ceil(-delta / PATH_STEP_MM - 1e-9).astype(np.int64)   # steps below 0
+    K = int(n.max()) + 1 if delta.size else 1
+    k = np.arange(K)[None, :]
+    ok = k <= n[:, None]
+    js = np.where(ok, (k - n[:, None]) * _SQUEEZE_STEPS, 0)
+    return np.where(ok, js * LATTICE_MM, 0.0), js, ok
+
+
+def _settle_points(problem: Problem, theta: np.ndarray, s: np.ndarray, h0: np.ndarray,
+                   right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At N points of the drop (:func:`_settle_s`), F's first-contact angle ``theta`` (rad)
+    at shift ``s`` (mm), tips ``h0``, ``right`` (3, N) as in :func:`_path_check`: whether
+    three tips at mu_t_max hold the lifted part there (:func:`_held`) and the jaw opening
+    (mm, up to a constant; NaN where the path is broken)."""
+    th, _, broken, nrm, u, q, xs = _tip_frames(problem, theta, s, h0, right)
+    held = np.zeros(theta.size, dtype=bool)
+    go = np.flatnonzero(~broken)
+    if go.size:
+        held[go] = _held(nrm[:, go], u[:, go], q[:, go],
+                         com_position(problem, th[go])[:, 0], right[:, go],
+                         problem.jaw_force_weights,
+                         np.full(go.size, problem.friction.mu_t_max))
+    xr = np.where(right[0], xs[0], np.where(right[1], xs[1], xs[2]))
+    xl = np.where(~right[0], xs[0], np.where(~right[1], xs[1], xs[2]))
+    return held, np.where(broken, np.nan, xr - xl)
+
+
+def _settles(held: np.ndarray, w: np.ndarray, ok: np.ndarray) -> np.ndarray:
+    """From :func:`_settle_points`' verdicts on rows of drop points (M, K; the last of a
+    row the pocket): True where the part, lifted from the stall, is held short of the
+    four-tip pocket at some tip friction (three tips hold it at mu_t_max at a point before
+    the pocket; a larger mu_t only widens their cones) or the drop is blocked (the path
+    broken, or the jaws having to open): "held short of the pocket when lifted"
+    (formulations/offset_response.md, item 5).  No fold test (_JUMP): theta_F(s) can turn
+    1 deg in one step smoothly where F's contact runs near a vertex."""
+    last = ok.sum(axis=1) - 1
+    before = ok & (np.arange(ok.shape[1])[None, :] < last[:, None])
+    opens = ok[:, 1:] & ~(w[:, 1:] <= w[:, :-1] + 1e-9)
+    return (before & held).any(axis=1) | opens.any(axis=1) | (ok & np.isnan(w)).any(axis=1)
 
 
 _FLAG_BITS = 52   # flag bits per float of a packed record (exact integers in a float64)
@@ -870,8 +980,9 @@ class _WindowEngine:
         self.t1l, t1l = unique_rows(self.pair, self.bpid)
         self.it1 = np.column_stack([t1r, t1l])
         self._t1c = (_Cache(2, n_ids=len(self.t1r)), _Cache(2, n_ids=len(self.t1l)))
-        # and so does whether closing squeezes the part up off the table for delta < 0
+        # and so does what follows a stall at delta < 0 (squeezed up, or not settling)
         self._sqc = (_Cache(1, n_ids=len(self.t1r)), _Cache(1, n_ids=len(self.t1l)))
+        self._spc = (_Cache(2, n_ids=len(self.t1r)), _Cache(2, n_ids=len(self.t1l)))
         # path 2 depends on (F's side, F's height, F2's combination, where path 1 ended)
         self._n_fh = max(self.hr.size, self.hl.size)
         n_ids = 2 * _K1_MAX * self._n_fh * max(len(self.cb), len(self.cbp))
@@ -945,14 +1056,17 @@ class _WindowEngine:
         if self.continuation:
             neg = np.flatnonzero((js < 0) & (code == _CODE[ALIGNED]) & (who >= 0) & (th1 > 0))
             if neg.size:
-                sq = np.empty(neg.size, dtype=bool)
+                bc_ = np.empty(neg.size)
                 for side in (0, 1):
                     m = who[neg] == side
                     if m.any():
                         rr = rows[neg[m]]
-                        sq[m] = self._sqc[side].get(self.it1[rr, side], js[neg[m]],
-                                                    self._squeeze_fn(side), 0) != 0
-                code[neg] = np.where(sq, _CODE["squeezed up off the table"], code[neg])
+                        bc_[m] = self._sqc[side].get(self.it1[rr, side], js[neg[m]],
+                                                     self._below_fn(side), 0)
+                code[neg] = np.where(bc_ == 1, _CODE["squeezed up off the table"],
+                                     np.where(bc_ == 2,
+                                              _CODE["held short of the pocket when lifted"],
+                                              code[neg]))
         go = np.flatnonzero(_continues(js, who, th1, code) & self.continuation)
         if go.size:
             r = rows[go]
@@ -1044,9 +1158,11 @@ class _WindowEngine:
                        self.mu_t, points)
         return compute
 
-    def _squeeze_fn(self, side: int):
-        """:func:`_squeezed` of path-1 ids (the toppling pair and F's combination, F = B
-        for side 0) at offsets d < 0, as a column for a :class:`_Cache`."""
+    def _below_fn(self, side: int):
+        """What follows a stall at offsets d < 0 of path-1 ids (the toppling pair and F's
+        combination, F = B for side 0), as a column for a :class:`_Cache`: 0 the part
+        settles into the pocket when lifted, 1 closing squeezes it up off the table
+        (:func:`_squeezed`), 2 it is held short of the pocket (:func:`_settles`)."""
         def compute(i: np.ndarray, d: np.ndarray):
             fid, dA, dAp, dF = self._path1(side, i)
             cache = self._bc if side == 0 else self._bpc
@@ -1057,8 +1173,31 @@ class _WindowEngine:
             h0 = np.stack([dA, dAp, dF])
             right = np.stack([np.ones(i.size, bool), np.zeros(i.size, bool),
                               np.full(i.size, side == 0)])
-            return _squeezed(self.problem, th_a, th_b, d, h0, right, self.mu_t
-                             ).astype(float)[:, None]
+            out = _squeezed(self.problem, th_a, th_b, d, h0, right, self.mu_t).astype(float)
+            go = np.flatnonzero(out == 0)
+            if go.size:
+                _, pj, ok = _settle_s(d[go])
+                m, k = np.nonzero(ok)
+                pts = self._spc[side].get(i[go][m], pj[m, k], self._drop_fn(side))
+                held, w = np.zeros(ok.shape, dtype=bool), np.full(ok.shape, np.nan)
+                held[m, k], w[m, k] = pts[:, 0] != 0, pts[:, 1]
+                out[go] = 2.0 * _settles(held, w, ok)
+            return out[:, None]
+        return compute
+
+    def _drop_fn(self, side: int):
+        """:func:`_settle_points` of path-1 ids at the drop's points (offsets d <= 0, mm),
+        as two columns (held, jaw opening) for a :class:`_Cache`: the points are shared by
+        the drops from every stall below them."""
+        def compute(i: np.ndarray, d: np.ndarray):
+            fid, dA, dAp, dF = self._path1(side, i)
+            th = (self._bc if side == 0 else self._bpc).get(
+                fid, np.rint(d / LATTICE_MM).astype(np.int64),
+                self._contact_fn("right" if side == 0 else "left"), 1)
+            right = np.stack([np.ones(i.size, bool), np.zeros(i.size, bool),
+                              np.full(i.size, side == 0)])
+            held, w = _settle_points(self.problem, th, d, np.stack([dA, dAp, dF]), right)
+            return np.column_stack([held, w])
         return compute
 
     def _contact_fn(self, side: str):
@@ -1077,7 +1216,7 @@ class _WindowEngine:
         """``(lo, hi)`` in mm: the lattice interval of aligned offsets around 0, for the
         designs ``rows`` (default all; the others get (0, 0))."""
         N = self.H0.shape[0]
-        jmax = int(max_mm / LATTICE_MM)
+        jmax = int(max_mm / LATTICE_MM + 1e-9)   # 0.35 / 0.005 is 69.99...
         ok0 = self._aligned_at_0(rows)
         n_rows = N if rows is None else len(rows)
         out = []
@@ -1180,7 +1319,7 @@ class _WindowEngine:
                         progress: Callable[[float], object] | None) -> np.ndarray:
         """:meth:`half_widths` of designs ``R`` (mm), an array like ``R``."""
         tick = progress if progress is not None else (lambda units: None)
-        jmax = int(max_mm / LATTICE_MM)
+        jmax = int(max_mm / LATTICE_MM + 1e-9)   # 0.35 / 0.005 is 69.99...
         n = R.size
         ok0 = self.aligned(R, np.zeros(n, dtype=int))
         last = np.zeros(n, dtype=int)              # last coarse index aligned on both sides
@@ -1378,7 +1517,10 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     Rule (formulations/offset_response.md): A and A' topple the part with heights
     ``d + delta`` up to the first fixturing contact ``theta_1``.  For ``delta <= 0`` the
     jaws stall there (P on the table): aligned iff ``|theta_1 - theta_d|`` is within the
-    orientation tolerance ("settled" for ``delta < 0``).  For ``delta > 0`` P is free to
+    orientation tolerance ("settled" for ``delta < 0``), and for ``delta < 0`` closing
+    does not squeeze the part up off the table instead and, lifted, the part drops into
+    the four-tip pocket: no three tips hold it short of it at any tip friction ("held
+    short of the pocket when lifted").  For ``delta > 0`` P is free to
     rise: the part follows the path of A, A' and the first fixturing tip (a quasi-static
     force balance, worst case over the tip friction) into the four-tip pocket raised by
     ``delta`` ("strict"), or a tip leaves ("A leaves after first contact", ...), or the
@@ -1431,9 +1573,19 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         sb = d - PATH_STEP_MM
         th_b = _contact(problem, a([dX + sb]), a([dF + sb]), a([off]),
                         "right" if fB else "left", theta)[1]
-        if _squeezed(problem, a([th1]), th_b, a([d]), a([[dA], [dAp], [dF]]),
-                     a([[True], [False], [fB]]), fr[:, 1])[0]:
+        h0, right = a([[dA], [dAp], [dF]]), a([[True], [False], [fB]])
+        if _squeezed(problem, a([th1]), th_b, a([d]), h0, right, fr[:, 1])[0]:
             code = a([_CODE["squeezed up off the table"]])
+        else:
+            # lifted: does the part slide into the pocket, or stay put?
+            s, _, ok = _settle_s(a([d]))
+            K = s.shape[1]
+            thF = _contact(problem, dX + s[0], dF + s[0], np.full(K, off),
+                           "right" if fB else "left", theta)[1]
+            held, wo = _settle_points(problem, thF, s[0], np.repeat(h0, K, axis=1),
+                                      np.repeat(right, K, axis=1))
+            if _settles(held[None], wo[None], ok)[0]:
+                code = a([_CODE["held short of the pocket when lifted"]])
     if continuation and _continues(d, w, th1, int(code[0])):
         s, _, ok = _path_s(a([d]))
         sk = s[0]

@@ -16,8 +16,8 @@
    margin) from them and solve again; a design that fails is never returned.
 5. **Polish** (:func:`_polish`).  A pattern search on the four heights judged by the
    certificate alone, whose offset rule for delta > 0 the NLP does not model.
-6. **Second start** (:func:`_sampler_seed`, ``seed_k``).  The sampler's best design at the
-   finest k of ``seed_k``, 6, 3 whose ranking fits a work budget, polished the same way; the
+6. **Second start** (:func:`_sampler_seed`, ``seed_k``).  The sampler's best design over
+   the k of ``seed_k``, 6, 3 whose ranking fits a work budget, polished the same way; the
    better certified design of the two is returned (``stats.start``).
 """
 
@@ -517,7 +517,7 @@ SEED_K = 10
 #: The second start uses the finest k of (seed_k, 6, 3) whose sampled solutions times the
 #: coarse steps to the scan's cap stay within this many (the ranking's cost; fig11 at
 #: k = 10 needs about 64 000; if none fits, the smallest k with solutions).
-SEED_BUDGET = 150_000
+SEED_BUDGET = 250_000
 #: The second start gets the polish's last step only if its coarse steps reach this
 #: fraction of the NLP design's half-width.
 SEED_PROMISE = 0.75
@@ -525,38 +525,46 @@ SEED_PROMISE = 0.75
 
 def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
                   ) -> tuple[Design, tuple[float, float], int] | None:
-    """The best design of the sampler at a small k, as a start for the polish.
+    """The best design of the sampler at small k, as a start for the polish.
 
     The NLP models the stall rule, so its optimum can sit in another basin of the
     certificate's window than the best sampled designs (formulations/robust_design.md,
-    "Second start").  The finest k of (``k_max``, 6, 3) (those <= ``k_max``) whose
-    solutions times the coarse steps to ``cap_mm`` fit ``SEED_BUDGET`` is used (else the
-    smallest with solutions); its solutions are ranked by windows scanned to
-    ``cap_mm`` (mm).  Returns the best with its capped window and the k, or None when
-    the sampler finds none.
+    "Second start").  Each k of (``k_max``, 6, 3) (those <= ``k_max``) whose solutions
+    times the coarse steps to ``cap_mm`` fit ``SEED_BUDGET`` is ranked, except one whose
+    lattice a finer ranked k contains (k = 3 in 6); if none fits, the smallest with
+    solutions.  Solutions are ranked by windows scanned to ``cap_mm`` (mm, rounded up to a
+    coarse step, so a capped tie is a window that reaches the cap).  Returns the best with
+    its capped window and its k, or None when the sampler finds none.
     """
     from .sampler import _rank_order, sample_designs
 
+    coarse = _COARSE * LATTICE_MM
+    cap_mm = math.ceil(cap_mm / coarse - 1e-9) * coarse
     ks = sorted({k_max, *(k for k in (6, 3) if k < k_max)}, reverse=True)
-    steps = max(1.0, cap_mm / (_COARSE * LATTICE_MM))
-    chosen = None
+    steps = max(1.0, cap_mm / coarse)
+    found, ranked = [], []
     for k in ks:
+        if any(r % k == 0 for r in ranked):
+            continue
         res = sample_designs(problem, k, rank=False, progress=False)
         if res.success:
-            chosen = (k, res)
+            found.append((k, res))
             if len(res.designs) * steps <= SEED_BUDGET:
-                break
-    if chosen is None:
+                ranked.append(k)
+    if not found:
         return None
-    k, res = chosen
-    sd = res.designs
-    eng = _engine_arrays(problem, *sd.arrays())
-    hws = eng.half_widths(cap_mm, top=True)   # only the best is used
-    j = int(_rank_order(hws, sd.margin_mm, sd.closure_margin)[0])  # no designs built
-    if hws[j] <= 0:
-        return None
-    wl, wh = eng.windows(cap_mm, np.array([j]))
-    return sd[j], (float(wl[j]), float(wh[j])), k
+    picks = [(k, r) for k, r in found if k in ranked] or found[-1:]
+    best, best_key = None, None
+    for k, res in picks:
+        sd = res.designs
+        eng = _engine_arrays(problem, *sd.arrays())
+        hws = eng.half_widths(cap_mm, top=True)   # only the best is used
+        j = int(_rank_order(hws, sd.margin_mm, sd.closure_margin)[0])  # no designs built
+        key = (float(hws[j]), float(sd.margin_mm[j]), float(sd.closure_margin[j]))
+        if hws[j] > 0 and (best_key is None or key > best_key):
+            wl, wh = eng.windows(cap_mm, np.array([j]))
+            best, best_key = (sd[j], (float(wl[j]), float(wh[j])), k), key
+    return best
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
@@ -888,7 +896,9 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     start = "NLP"
     if polish and seed_k is not None and polished.certificate.half_width_mm < target:
         c = polished.certificate
-        seed = _sampler_seed(problem, seed_k, _scan_cap(c.half_width_mm, target))
+        # with a target, rank the seeds to it: a tie capped short of it says nothing
+        seed = _sampler_seed(problem, seed_k, target if math.isfinite(target) else
+                             _scan_cap(c.half_width_mm, target))
         if seed is not None:
             # the coarse steps first; the last step and the full certificate only for a
             # start that comes near the NLP's design (they cost the most)

@@ -198,3 +198,41 @@ def test_window_matches_a_fine_scan_with_the_continuation():
     al = np.array([offset_response(d.problem, d, x).aligned for x in ds])
     assert al[ds < hi - 0.011].all() and not al[ds > hi + 0.011].any()
     assert offset_response(d.problem, d, hi + 0.02).outcome == "A leaves after first contact"
+
+
+def _lp_held(n, u, q, t, right, S, mu):
+    """Three tips hold the lifted part at rest: an LP feasibility (scipy's HiGHS) over the
+    forces f_c = lam_c n_c + tau_c u_c, |tau_c| <= mu lam_c."""
+    from scipy.optimize import linprog
+    A = np.zeros((4, 6))
+    for c in range(3):
+        for j, f in enumerate((n[c], u[c])):
+            col = c + 3 * j
+            A[:, col] = [f[0], f[1], q[c][0] * f[1] - q[c][1] * f[0], f[0] if right[c] else 0]
+    cone = np.zeros((6, 6))       # tau - mu lam <= 0, -tau - mu lam <= 0
+    for c in range(3):
+        cone[2 * c, [c, c + 3]] = [-mu, 1.0]
+        cone[2 * c + 1, [c, c + 3]] = [-mu, -1.0]
+    res = linprog(np.zeros(6), A_ub=cone, b_ub=np.zeros(6), A_eq=A, b_eq=[0, 1, t, -S],
+                  bounds=[(0, None)] * 3 + [(None, None)] * 3, method="highs")
+    return res.status == 0
+
+
+def test_three_tips_hold_the_lifted_part_where_an_lp_says():
+    """offset._held (a basis enumeration over the cone edges) against an LP, on random
+    three-tip frames, friction values and jaw forces (offset_response.md, item 5, lifted)."""
+    rng = np.random.default_rng(7)
+    E = 600
+    ang = rng.uniform(0, 2 * np.pi, (3, E))
+    n = np.stack([np.cos(ang), np.sin(ang)], -1)
+    u = np.stack([n[..., 1], -n[..., 0]], -1)
+    q = rng.uniform(-30, 30, (3, E, 2))
+    t = rng.uniform(-20, 20, E)
+    right = np.stack([np.ones(E, bool), np.zeros(E, bool), rng.random(E) < 0.5])
+    S = rng.uniform(0.5, 20.0)
+    mu = rng.uniform(0.0, 0.6, E)
+    got = O._held(n, u, q, t, right, S, mu)
+    want = np.array([_lp_held(n[:, e], u[:, e], q[:, e], t[e], right[:, e], S, mu[e])
+                     for e in range(E)])
+    assert want.sum() > 40 and (~want).sum() > 200, want.sum()
+    assert np.array_equal(got, want), np.flatnonzero(got != want)

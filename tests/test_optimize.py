@@ -280,9 +280,12 @@ def test_bad_input_is_a_one_line_error(fig11):
             optimize_design(fig11, target_mm=bad)
 
 
-def test_target_stops_the_search_once_reached(fig11, opt11, monkeypatch):
+def test_target_stops_the_search_once_reached(monkeypatch):
     """A target below what the NLP's design reaches: no polish, no second start, and the
-    design is still certified in full (its window can exceed the target)."""
+    design is still certified in full (its window can exceed the target).  near_theta_c:
+    on fig11 the first NLP design that promises a small target is held short of the
+    pocket below 0 (offset_response.md item 5), which the NLP does not model, so the
+    search rightly goes on there."""
     import gripalign_opt.optimize as om
 
     def never(*args, **kwargs):
@@ -290,12 +293,12 @@ def test_target_stops_the_search_once_reached(fig11, opt11, monkeypatch):
 
     monkeypatch.setattr(om, "_search", never)
     monkeypatch.setattr(om, "_sampler_seed", never)
-    res = optimize_design(fig11, target_mm=0.3)
+    p = load_problem("near_theta_c")
+    res = optimize_design(p, target_mm=0.1)
     assert res.success and res.stats.polish_rounds == 0 and res.stats.start == "NLP"
-    c = certify(fig11, res.design)
-    assert c.valid and c.half_width_mm >= 0.3
+    c = certify(p, res.design)
+    assert c.valid and c.half_width_mm >= 0.1
     assert c.offset_window_mm == res.design.certificate.offset_window_mm
-    assert res.half_width_mm <= opt11.half_width_mm + 1e-9
 
 
 def test_pareto_front_is_certified_and_non_dominated(fig11, opt11):

@@ -474,9 +474,35 @@ def test_below_zero_closing_squeezes_the_part_up_where_the_model_says(engine):
     for delta, squeezed in ((-0.2, False), (-0.3, False), (-0.4, True), (-1.0, True)):
         model = offset_response(p, d, delta)
         assert (model.outcome == "squeezed up off the table") is squeezed, (delta, model)
-        assert model.aligned is not squeezed
+        # (not aligned at -0.2 and -0.3 either: at mu_t_max three tips hold it short of
+        # the pocket when lifted, the next test's case)
         r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=0.5 * f.mu_s_max,
                      mu_t=0.5 * f.mu_t_max)
         assert r.settled is not squeezed, (delta, r)
         if squeezed:
             assert r.outcome == "ejected" and r.p_lift_mm > 5.0, (delta, r)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_lifted_below_zero_the_part_settles_unless_three_tips_hold_it_short(engine):
+    """many_vertices' design of the optimiser before the settling check (model window then
+    [-0.935, +0.915] mm) at -0.5 mm: the jaws stall at B''s first contact, 18.96 deg
+    (theta_d = 20).  Lifted, three tips with friction mu_t_max hold it there, short of the
+    four-tip pocket, which the model now says (offset_response.md item 5, delta < 0);
+    with little friction it slides into the pocket.  fig11's optimised design at -1 mm,
+    which no three tips can hold, slides into the pocket even at mu_t_max."""
+    p = load_problem("many_vertices")
+    d = Design.from_heights(p, 39.982, 0.939, 30.015, 33.064)
+    assert offset_response(p, d, -0.5).outcome == "held short of the pocket when lifted"
+    f = p.friction
+    for mu_t, settles in ((0.02, True), (f.mu_t_max, False)):
+        r = simulate(p, d, engine=engine, offset_mm=-0.5, mu_s=0.5 * f.mu_s_max, mu_t=mu_t)
+        assert r.held, (mu_t, r)
+        assert (len(r.lifted_contacts) == 4 and abs(r.lifted_theta_deg - 20.0) < 0.1) \
+            is settles, (mu_t, r)
+    p = load_problem("fig11")
+    d = Design.from_heights(p, 93.50, 1.70, 22.89, 101.94)
+    assert offset_response(p, d, -1.0).alignment == "settled"
+    r = simulate(p, d, engine=engine, offset_mm=-1.0, mu_s=0.5 * p.friction.mu_s_max,
+                 mu_t=p.friction.mu_t_max)
+    assert r.settled and len(r.lifted_contacts) == 4, r
