@@ -441,11 +441,53 @@ def _held(nrm: np.ndarray, u: np.ndarray, q: np.ndarray, t: np.ndarray, right: n
     jaw pushing with ``S`` part weights: tip frames ``nrm``, ``u``, ``q`` (3, E, 2) as
     :func:`_tip_frames` gives them, COM x ``t`` (E,) relative to P, sides ``right`` (3, E).
 
-    Forces f_c = a_c (n_c + mu u_c) + b_c (n_c - mu u_c), a, b >= 0 (the friction cones),
-    balance the weight and the right jaw's push: four equations in six unknowns, feasible
-    iff some basis of four cone edges gives a solution >= 0 (formulations/
-    offset_response.md, item 5, "δ < 0", lifted).
+    Forces f_c = lam_c n_c + tau_c u_c with |tau_c| <= mu lam_c (the friction cones)
+    balance the weight and the right jaw's push: four equations in six unknowns
+    (formulations/offset_response.md, item 5, "δ < 0", lifted).  Solved for lam and tau_F,
+    the unknowns are affine in z = (tau_A, tau_A'), and the six cone sides are half-planes
+    in z.  The cones are pointed, so a non-empty intersection has a vertex: feasible iff
+    one of the 15 pairwise crossings of the sides satisfies all six.  Where the solve is
+    singular, the same question by bases of the cone edges (:func:`_held_by_bases`).
     """
+    E = t.size
+
+    def col(v: np.ndarray, c: int) -> np.ndarray:   # wrench and right-jaw x of a unit force
+        return np.stack([v[:, 0], v[:, 1], q[c, :, 0] * v[:, 1] - q[c, :, 1] * v[:, 0],
+                         np.where(right[c], v[:, 0], 0.0)], axis=-1)
+    B = np.stack([col(nrm[0], 0), col(nrm[1], 1), col(nrm[2], 2), col(u[2], 2)], axis=-1)
+    rhs = np.stack([np.stack([np.zeros(E), np.ones(E), t, np.full(E, -float(S))], axis=-1),
+                    -col(u[0], 0), -col(u[1], 1)], axis=-1)
+    det = np.linalg.det(B)
+    ok = np.abs(det) > 1e-9 * np.prod(np.linalg.norm(B, axis=-2), axis=-1)
+    B[~ok] = np.eye(4)
+    X = np.linalg.solve(B, rhs)                 # (E, 4, 3): x = X[0] + X[1] z1 + X[2] z2
+    one, zero = np.ones(E), np.zeros(E)
+    tau = [np.stack([zero, one, zero], -1), np.stack([zero, zero, one], -1), X[:, 3]]
+    sides = np.stack([mu[:, None] * X[:, c] + sg * tau[c] for c in range(3)
+                      for sg in (1.0, -1.0)], axis=1)            # (E, 6, 3): >= 0
+    i, j = np.triu_indices(6, 1)
+    a, b = sides[:, i], sides[:, j]                              # (E, 15, 3)
+    d2 = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        z1 = (a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]) / d2
+        z2 = (a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]) / d2
+        val = sides[:, None, :, 0] + sides[:, None, :, 1] * z1[..., None] + \
+            sides[:, None, :, 2] * z2[..., None]                 # (E, 15, 6)
+    tol = _HOLD_EPS * (1.0 + float(S)) * (1.0 + np.abs(z1) + np.abs(z2))
+    out = ((val >= -tol[..., None]).all(axis=-1) & np.isfinite(z1) & np.isfinite(z2)
+           & (np.abs(d2) > 1e-12)).any(axis=-1) & ok
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        out[bad] = _held_by_bases(nrm[:, bad], u[:, bad], q[:, bad], t[bad], right[:, bad],
+                                  S, mu[bad])
+    return out
+
+
+def _held_by_bases(nrm: np.ndarray, u: np.ndarray, q: np.ndarray, t: np.ndarray,
+                   right: np.ndarray, S: float, mu: np.ndarray) -> np.ndarray:
+    """:func:`_held` by the cone edges: f_c = a_c (n_c + mu u_c) + b_c (n_c - mu u_c),
+    a, b >= 0; feasible iff some basis of four of the six edges gives a solution >= 0 (a
+    basic feasible solution).  Fifteen 4x4 solves per point: the fallback."""
     E = t.size
     G = np.empty((E, 4, 6))
     for c in range(3):

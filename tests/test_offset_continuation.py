@@ -219,8 +219,9 @@ def _lp_held(n, u, q, t, right, S, mu):
 
 
 def test_three_tips_hold_the_lifted_part_where_an_lp_says():
-    """offset._held (a basis enumeration over the cone edges) against an LP, on random
-    three-tip frames, friction values and jaw forces (offset_response.md, item 5, lifted)."""
+    """offset._held (the vertices of a 2D polygon) and its fallback (bases of the cone
+    edges) against an LP, on random three-tip frames, friction values and jaw forces
+    (offset_response.md, item 5, lifted)."""
     rng = np.random.default_rng(7)
     E = 600
     ang = rng.uniform(0, 2 * np.pi, (3, E))
@@ -231,8 +232,9 @@ def test_three_tips_hold_the_lifted_part_where_an_lp_says():
     right = np.stack([np.ones(E, bool), np.zeros(E, bool), rng.random(E) < 0.5])
     S = rng.uniform(0.5, 20.0)
     mu = rng.uniform(0.0, 0.6, E)
-    got = O._held(n, u, q, t, right, S, mu)
     want = np.array([_lp_held(n[:, e], u[:, e], q[:, e], t[e], right[:, e], S, mu[e])
                      for e in range(E)])
     assert want.sum() > 40 and (~want).sum() > 200, want.sum()
-    assert np.array_equal(got, want), np.flatnonzero(got != want)
+    for held in (O._held, O._held_by_bases):    # the fast way and its fallback
+        got = held(n, u, q, t, right, S, mu)
+        assert np.array_equal(got, want), (held, np.flatnonzero(got != want))

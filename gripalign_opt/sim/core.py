@@ -160,7 +160,8 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
     The part starts at rest at theta = 0; the jaws start open (A' 0.5 mm from the part, A
     3 mm) and close, each pushed by ``force_weights`` times the part's weight with damping
     for a free speed of ``speed`` mm/s, so that they stall on a jammed part.  After the
-    stall the gripper lifts ``lift_mm`` and the part is judged held, shifted or dropped.
+    stall the gripper lifts ``lift_mm`` (plus ``-offset_mm`` below 0, the drop into the
+    pocket) and the part is judged held, shifted or dropped.
 
     Parameters
     ----------
@@ -181,7 +182,8 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
         point along the edge normal, so the tips touch at the design points at theta_d.
     force_weights, speed, thickness, density, lift_mm
         Drive force (part weights; default the model's ``problem.jaw_force_weights``),
-        free jaw speed (mm/s), plate thickness (mm), density (g/mm^3), lift height (mm).
+        free jaw speed (mm/s), plate thickness (mm), density (g/mm^3), lift height (mm;
+        held means at least half of it above the table at the end).
     engine_options : dict, optional
         Passed to the engine's world (e.g. ``dt``).
 
@@ -292,7 +294,10 @@ def run_trial(world, scene: Scene, problem: Problem, *, offset_mm: float = 0.0,
     ref0 = np.array([s["jaw_x"][1], s["lift"]])
     rel0, ang0 = s["pos"] - ref0, s["angle"]
     world.set_lift_speed(lift_speed)
-    n_lift = int(round(lift_mm / lift_speed / world.dt))
+    # below 0 the pocket is -offset lower in the jaws: lift that much more, so that a part
+    # that drops into it ends lift_mm above the table (tall_thin at -2 mm was "dropped"
+    # with all four tips on it, 1 mm up after a 3 mm lift)
+    n_lift = int(round((lift_mm + max(0.0, -offset_mm)) / lift_speed / world.dt))
     world.step(n_lift)
     world.set_lift_speed(0.0)
     world.step(int(round(hold_s / world.dt)))
