@@ -430,6 +430,36 @@ def _squeezed(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, delta: np.nd
     return out
 
 
+def _stall_leaves(problem: Problem, th1: np.ndarray, delta: np.ndarray, h0: np.ndarray,
+                  right: np.ndarray) -> np.ndarray:
+    """At stalls for ``delta`` < 0 (M,): the part at ``th1`` (rad) on the table at P,
+    touching A, A' and the first fixturing tip F (``h0``, ``right`` (3, M) as in
+    :func:`_path_check`; F = B where ``right[2]``), each jaw pushing with
+    ``jaw_force_weights``.  The frictionless balance of the four contacts (P's force
+    vertical) gives their forces: four equations (the part's three and the right jaw's
+    push), four unknowns.  Returns per row 1 where the force of F's jaw-mate X (A for B,
+    A' for B') would be negative: X leaves and the part turns on, pushed by F and the
+    other driving tip D' (item 5d); 2 where D''s would: D' leaves; else 0 (also where the
+    balance is singular).  (P's own force negative is the squeeze, :func:`_squeezed`.)"""
+    M = th1.size
+    th, _, broken, nrm, u, q, _ = _tip_frames(problem, th1, delta, h0, right)
+    W = np.zeros((M, 4, 4))
+    for c in range(3):
+        W[:, 0, c], W[:, 1, c] = nrm[c, :, 0], nrm[c, :, 1]
+        W[:, 2, c] = q[c, :, 0] * nrm[c, :, 1] - q[c, :, 1] * nrm[c, :, 0]
+        W[:, 3, c] = np.where(right[c], nrm[c, :, 0], 0.0)
+    W[:, 1, 3] = 1.0                           # the table's push at P, the origin
+    rhs = np.stack([np.zeros(M), np.ones(M), com_position(problem, th)[:, 0],
+                    np.full(M, -problem.jaw_force_weights)], axis=-1)
+    det = np.linalg.det(W)
+    ok = ~broken & (np.abs(det) > 1e-12 * np.prod(np.linalg.norm(W, axis=-2), axis=-1))
+    W[~ok] = np.eye(4)
+    lam = np.linalg.solve(W, rhs[..., None])[..., 0]
+    x = np.where(right[2], 0, 1)                 # X: A for F = B, A' for F = B'
+    r = np.arange(M)
+    return np.where(ok & (lam[r, x] < 0), 1, np.where(ok & (lam[r, 1 - x] < 0), 2, 0))
+
+
 #: The 4-column bases of the six friction-cone edges of three tips (:func:`_held`)
 _BASES = np.array(list(itertools.combinations(range(6), 4)))
 _HOLD_EPS = 1e-9        # of a basic solution's entries, in part weights
@@ -1109,6 +1139,17 @@ class _WindowEngine:
                                      np.where(bc_ == 2,
                                               _CODE["held short of the pocket when lifted"],
                                               code[neg]))
+                # F's jaw-mate leaves: caught if F2's first contact is within tol
+                fB = who[neg] == 0
+                thF2 = np.where(fB, bpc[neg, 1], bc[neg, 1])
+                x_code = np.where(fB, _CODE["A leaves after first contact"],
+                                  _CODE["A' leaves after first contact"])
+                d_code = np.where(fB, _CODE["A' leaves after first contact"],
+                                  _CODE["A leaves after first contact"])
+                caught = thF2 <= p.theta_d + p.orientation_tolerance
+                code[neg] = np.where((bc_ == 3) & ~caught, x_code,
+                                     np.where(bc_ == 4, d_code, code[neg]))
+                final[neg] = np.where((bc_ == 3) & caught, thF2, final[neg])
         go = np.flatnonzero(_continues(js, who, th1, code) & self.continuation)
         if go.size:
             r = rows[go]
@@ -1204,7 +1245,8 @@ class _WindowEngine:
         """What follows a stall at offsets d < 0 of path-1 ids (the toppling pair and F's
         combination, F = B for side 0), as a column for a :class:`_Cache`: 0 the part
         settles into the pocket when lifted, 1 closing squeezes it up off the table
-        (:func:`_squeezed`), 2 it is held short of the pocket (:func:`_settles`)."""
+        (:func:`_squeezed`), 2 it is held short of the pocket (:func:`_settles`), 3 F's
+        jaw-mate leaves, 4 the other driving tip leaves (:func:`_stall_leaves`)."""
         def compute(i: np.ndarray, d: np.ndarray):
             fid, dA, dAp, dF = self._path1(side, i)
             cache = self._bc if side == 0 else self._bpc
@@ -1217,6 +1259,10 @@ class _WindowEngine:
                               np.full(i.size, side == 0)])
             out = _squeezed(self.problem, th_a, th_b, d, h0, right, self.mu_t).astype(float)
             go = np.flatnonzero(out == 0)
+            if go.size:
+                lv = _stall_leaves(self.problem, th_a[go], d[go], h0[:, go], right[:, go])
+                out[go] = np.where(lv > 0, 2.0 + lv, 0.0)
+                go = go[lv == 0]
             if go.size:
                 _, pj, ok = _settle_s(d[go])
                 m, k = np.nonzero(ok)
@@ -1616,8 +1662,23 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         th_b = _contact(problem, a([dX + sb]), a([dF + sb]), a([off]),
                         "right" if fB else "left", theta)[1]
         h0, right = a([[dA], [dAp], [dF]]), a([[True], [False], [fB]])
+        lv = int(_stall_leaves(problem, a([th1]), a([d]), h0, right)[0])
         if _squeezed(problem, a([th1]), th_b, a([d]), h0, right, fr[:, 1])[0]:
             code = a([_CODE["squeezed up off the table"]])
+        elif lv:
+            # X leaves: caught by F2 within tol (at its first contact at d), or turned
+            # over; D' leaves: turned over (item 5d with P on the table)
+            thF2 = float(thBp[0] if fB else thB[0])
+            x_code, d_code = ((_CODE["A leaves after first contact"],
+                               _CODE["A' leaves after first contact"]) if fB else
+                              (_CODE["A' leaves after first contact"],
+                               _CODE["A leaves after first contact"]))
+            if lv == 2:
+                code = a([d_code])
+            elif thF2 <= problem.theta_d + problem.orientation_tolerance:
+                final = a([thF2])
+            else:
+                code = a([x_code])
         else:
             # lifted: does the part slide into the pocket, or stay put?
             s, _, ok = _settle_s(a([d]))

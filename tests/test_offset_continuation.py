@@ -165,10 +165,17 @@ def test_fig12_rises_into_the_raised_pocket(delta):
 
 
 def test_below_zero_the_part_must_settle():
+    """Fig. 12's design at -0.5 mm: B' meets the part first (23.73 deg); in the
+    frictionless balance of A, A', B' and P, A' would have to pull, so A' leaves and the
+    part turns on until B catches it at B's first contact, 25.67 deg, within tol (item 5,
+    delta < 0; the simulation at mu_t = 0.08 stalls there on A, B, B').  It has to drop
+    into the pocket when lifted: settled, not strict."""
     d = example_design("fig12")
     r = offset_response(d.problem, d, -0.5)
-    assert r.aligned and r.alignment == "settled" and not r.strict
-    assert r.final_theta_deg == pytest.approx(r.theta_1_deg) and r.lift_mm == 0.0
+    assert r.aligned and r.alignment == "settled" and not r.strict and r.lift_mm == 0.0
+    assert r.first_contact == "B_prime"
+    assert r.final_theta_deg == pytest.approx(25.672, abs=0.01)
+    assert r.final_theta_deg > r.theta_1_deg + 1.0
     assert offset_response(d.problem, d, 0.0).strict
 
 

@@ -506,3 +506,31 @@ def test_lifted_below_zero_the_part_settles_unless_three_tips_hold_it_short(engi
     r = simulate(p, d, engine=engine, offset_mm=-1.0, mu_s=0.5 * p.friction.mu_s_max,
                  mu_t=p.friction.mu_t_max)
     assert r.settled and len(r.lifted_contacts) == 4, r
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engine):
+    """tall_thin's design of the optimiser before the check (model window then
+    [-14.24, +14.235] mm): below 0 B' meets the part at theta_d = 12 deg whatever the
+    offset, and A' would have to pull in the frictionless balance with P on the table, so
+    A' leaves and the part turns on until B touches, at B's first contact at that offset
+    (offset_response.md item 5, delta < 0): within tol at -2.5 mm (13.77 deg; lifted, it
+    drops into the pocket), past it at -3.2 (14.27 > 14 deg)."""
+    p = load_problem("tall_thin")
+    d = Design.from_heights(p, 57.762, 14.242, 21.06, 34.504)
+    f = p.friction
+    for delta, caught in ((-2.5, True), (-3.2, False)):
+        model = offset_response(p, d, delta)
+        assert model.first_contact == "B_prime" and model.theta_1_deg == pytest.approx(12.0)
+        assert model.aligned is caught, (delta, model)
+        if not caught:
+            assert model.outcome == "A' leaves after first contact", model
+        r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=0.5 * f.mu_s_max,
+                     mu_t=0.5 * f.mu_t_max)
+        assert set(r.contacts) == {"A", "B", "B_prime"}, (delta, r)
+        assert r.settled is caught, (delta, r)
+        if caught:
+            assert r.final_theta_deg == pytest.approx(model.final_theta_deg, abs=0.1)
+            assert len(r.lifted_contacts) == 4
+        else:
+            assert r.outcome == "wrong orientation", r
