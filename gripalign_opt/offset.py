@@ -1128,15 +1128,15 @@ class _WindowEngine:
         if self.continuation:
             neg = np.flatnonzero((js < 0) & (code == _CODE[ALIGNED]) & (who >= 0) & (th1 > 0))
             if neg.size:
-                bc_ = np.empty(neg.size)
+                after = np.empty(neg.size)
                 for side in (0, 1):
                     m = who[neg] == side
                     if m.any():
                         rr = rows[neg[m]]
-                        bc_[m] = self._sqc[side].get(self.it1[rr, side], js[neg[m]],
-                                                     self._below_fn(side), 0)
-                code[neg] = np.where(bc_ == 1, _CODE["squeezed up off the table"],
-                                     np.where(bc_ == 2,
+                        after[m] = self._sqc[side].get(self.it1[rr, side], js[neg[m]],
+                                                       self._below_fn(side), 0)
+                code[neg] = np.where(after == 1, _CODE["squeezed up off the table"],
+                                     np.where(after == 2,
                                               _CODE["held short of the pocket when lifted"],
                                               code[neg]))
                 # F's jaw-mate leaves: caught if F2's first contact is within tol
@@ -1147,9 +1147,9 @@ class _WindowEngine:
                 d_code = np.where(fB, _CODE["A' leaves after first contact"],
                                   _CODE["A leaves after first contact"])
                 caught = thF2 <= p.theta_d + p.orientation_tolerance
-                code[neg] = np.where((bc_ == 3) & ~caught, x_code,
-                                     np.where(bc_ == 4, d_code, code[neg]))
-                final[neg] = np.where((bc_ == 3) & caught, thF2, final[neg])
+                code[neg] = np.where((after == 3) & ~caught, x_code,
+                                     np.where(after == 4, d_code, code[neg]))
+                final[neg] = np.where((after == 3) & caught, thF2, final[neg])
         go = np.flatnonzero(_continues(js, who, th1, code) & self.continuation)
         if go.size:
             r = rows[go]

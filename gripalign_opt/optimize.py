@@ -553,18 +553,23 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
                 ranked.append(k)
     if not found:
         return None
-    picks = [(k, r) for k, r in found if k in ranked] or found[-1:]
-    best, best_key = None, None
-    for k, res in picks:
-        sd = res.designs
-        eng = _engine_arrays(problem, *sd.arrays())
-        hws = eng.half_widths(cap_mm, top=True)   # only the best is used
-        j = int(_rank_order(hws, sd.margin_mm, sd.closure_margin)[0])  # no designs built
-        key = (float(hws[j]), float(sd.margin_mm[j]), float(sd.closure_margin[j]))
-        if hws[j] > 0 and (best_key is None or key > best_key):
-            wl, wh = eng.windows(cap_mm, np.array([j]))
-            best, best_key = (sd[j], (float(wl[j]), float(wh[j])), k), key
-    return best
+    picks = [(k, r.designs) for k, r in found if k in ranked] or [(found[-1][0],
+                                                                  found[-1][1].designs)]
+    # one window engine for all of them: its set-up and caches are shared
+    arrs = [sd.arrays() for _, sd in picks]
+    eng = _engine_arrays(problem, np.concatenate([a[0] for a in arrs]),
+                         np.concatenate([a[1] for a in arrs]))
+    hws = eng.half_widths(cap_mm, top=True)   # only the best is used
+    j = int(_rank_order(hws, np.concatenate([sd.margin_mm for _, sd in picks]),
+                        np.concatenate([sd.closure_margin for _, sd in picks]))[0])
+    if hws[j] <= 0:
+        return None
+    wl, wh = eng.windows(cap_mm, np.array([j]))
+    window = (float(wl[j]), float(wh[j]))
+    starts = np.cumsum([0] + [len(sd) for _, sd in picks])
+    i = int(np.searchsorted(starts, j, side="right")) - 1
+    k, sd = picks[i]
+    return sd[j - int(starts[i])], window, k             # no designs built but the winner
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
