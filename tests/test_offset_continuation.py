@@ -207,6 +207,26 @@ def test_window_matches_a_fine_scan_with_the_continuation():
     assert offset_response(d.problem, d, hi + 0.02).outcome == "A leaves after first contact"
 
 
+@pytest.mark.parametrize("name, heights, why", [
+    ("near_theta_c", (67.948, 1.19, 24.381, 80.782), "held short of the pocket when lifted"),
+    ("tall_thin", (57.762, 14.242, 21.06, 34.504), "A' leaves after first contact")])
+def test_low_end_matches_a_fine_scan_with_the_below_zero_checks(name, heights, why):
+    """The window engine against offset_response on a 0.01 mm scan below 0, for designs
+    whose low end is set by the held-short check and by the tip-leaving check (offset_
+    response.md item 5, delta < 0): the engine's cached drop points and stall balance
+    give the single-design reference's verdicts, and aligned offsets form an interval."""
+    from gripalign_opt import load_problem
+    from gripalign_opt.design import Design
+
+    p = load_problem(name)
+    d = Design.from_heights(p, *heights)
+    lo, _ = offset_window(p, d)
+    ds = np.arange(0.0, lo - 0.3, -0.01)
+    al = np.array([offset_response(p, d, x).aligned for x in ds])
+    assert al[ds > lo + 0.011].all() and not al[ds < lo - 0.011].any(), lo
+    assert offset_response(p, d, lo - 0.02).outcome == why
+
+
 def _lp_held(n, u, q, t, right, S, mu):
     """Three tips hold the lifted part at rest: an LP feasibility (scipy's HiGHS) over the
     forces f_c = lam_c n_c + tau_c u_c, |tau_c| <= mu lam_c."""
