@@ -363,10 +363,7 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
     rhs = np.stack([np.zeros_like(t), np.ones_like(t), t])  # minus the weight's wrench
     # kinematic failures, whatever the friction
     jump = np.abs(th[E:] - th[:E]) > _JUMP
-    right = np.concatenate([right, right], axis=1)
-    xr = np.where(right[0], xs[0], np.where(right[1], xs[1], xs[2]))
-    xl = np.where(~right[0], xs[0], np.where(~right[1], xs[1], xs[2]))
-    w = np.where(broken, np.nan, xr - xl)    # jaw opening, up to a constant
+    w = np.where(broken, np.nan, _jaw_opening(xs, np.concatenate([right, right], axis=1)))
     opens = w[E:] > w[:E] + 1e-9
     zmin = V[:E, :, 1].min(axis=-1)
     flags = np.empty((mus.size, 4, E), dtype=bool)
@@ -430,6 +427,50 @@ def _squeezed(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, delta: np.nd
     return out
 
 
+def _tip_wrench(v: np.ndarray, q: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Columns (..., 4) of unit forces ``v`` (..., 2) at tips ``q`` (..., 2; relative to
+    P): the part's wrench (f_x, f_z, q x f) and the right jaw's x force (0 for a tip on
+    the left jaw, ``right`` False)."""
+    return np.stack([v[..., 0], v[..., 1], q[..., 0] * v[..., 1] - q[..., 1] * v[..., 0],
+                     np.where(right, v[..., 0], 0.0)], axis=-1)
+
+
+def _regular_solve(M: np.ndarray, rhs: np.ndarray, cut: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Batched ``solve(M, rhs)`` (``M`` (..., n, n), overwritten) where ``|det M|`` exceeds
+    ``cut`` times the product of its column norms; elsewhere ``ok`` is False and the
+    solution is that of the identity."""
+    det = np.linalg.det(M)
+    ok = np.abs(det) > cut * np.prod(np.linalg.norm(M, axis=-2), axis=-1)
+    M[~ok] = np.eye(M.shape[-1])
+    return np.linalg.solve(M, rhs), ok
+
+
+def _jaw_opening(xs: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """The jaw opening (mm, up to a constant) from three tips' contact x ``xs`` (3, N) and
+    sides ``right`` (3, N): a right tip's x minus a left tip's."""
+    xr = np.where(right[0], xs[0], np.where(right[1], xs[1], xs[2]))
+    xl = np.where(~right[0], xs[0], np.where(~right[1], xs[1], xs[2]))
+    return xr - xl
+
+
+def _leave_codes(problem: Problem, fB: np.ndarray, leaves: np.ndarray, thF2: np.ndarray,
+                 code: np.ndarray, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outcome codes and final angles (rad) after :func:`_stall_leaves` at stalls for
+    delta < 0 (first fixturing tip B where ``fB``; ``leaves`` its verdict; ``thF2`` the other
+    fixturing tip's first contact at delta): F's jaw-mate leaving is caught by F2 within
+    tol (aligned, final angle ``thF2``) or turns the part over; the other driving tip
+    leaving turns it over ("A/A' leaves after first contact").  ``code``, ``final``: the
+    verdicts where no tip leaves."""
+    x_code = np.where(fB, _CODE["A leaves after first contact"],
+                      _CODE["A' leaves after first contact"])
+    d_code = np.where(fB, _CODE["A' leaves after first contact"],
+                      _CODE["A leaves after first contact"])
+    caught = (leaves == 1) & (thF2 <= problem.theta_d + problem.orientation_tolerance)
+    code = np.where((leaves == 1) & ~caught, x_code, np.where(leaves == 2, d_code, code))
+    return code, np.where(caught, thF2, final)
+
+
 def _stall_leaves(problem: Problem, th1: np.ndarray, delta: np.ndarray, h0: np.ndarray,
                   right: np.ndarray) -> np.ndarray:
     """At stalls for ``delta`` < 0 (M,): the part at ``th1`` (rad) on the table at P,
@@ -444,17 +485,12 @@ def _stall_leaves(problem: Problem, th1: np.ndarray, delta: np.ndarray, h0: np.n
     M = th1.size
     th, _, broken, nrm, u, q, _ = _tip_frames(problem, th1, delta, h0, right)
     W = np.zeros((M, 4, 4))
-    for c in range(3):
-        W[:, 0, c], W[:, 1, c] = nrm[c, :, 0], nrm[c, :, 1]
-        W[:, 2, c] = q[c, :, 0] * nrm[c, :, 1] - q[c, :, 1] * nrm[c, :, 0]
-        W[:, 3, c] = np.where(right[c], nrm[c, :, 0], 0.0)
+    W[:, :, :3] = np.moveaxis(_tip_wrench(nrm, q, right), 0, -1)
     W[:, 1, 3] = 1.0                           # the table's push at P, the origin
     rhs = np.stack([np.zeros(M), np.ones(M), com_position(problem, th)[:, 0],
                     np.full(M, -problem.jaw_force_weights)], axis=-1)
-    det = np.linalg.det(W)
-    ok = ~broken & (np.abs(det) > 1e-12 * np.prod(np.linalg.norm(W, axis=-2), axis=-1))
-    W[~ok] = np.eye(4)
-    lam = np.linalg.solve(W, rhs[..., None])[..., 0]
+    lam, ok = _regular_solve(W, rhs[..., None], 1e-12)
+    lam, ok = lam[..., 0], ok & ~broken
     x = np.where(right[2], 0, 1)                 # X: A for F = B, A' for F = B'
     r = np.arange(M)
     return np.where(ok & (lam[r, x] < 0), 1, np.where(ok & (lam[r, 1 - x] < 0), 2, 0))
@@ -480,17 +516,11 @@ def _held(nrm: np.ndarray, u: np.ndarray, q: np.ndarray, t: np.ndarray, right: n
     singular, the same question by bases of the cone edges (:func:`_held_by_bases`).
     """
     E = t.size
-
-    def col(v: np.ndarray, c: int) -> np.ndarray:   # wrench and right-jaw x of a unit force
-        return np.stack([v[:, 0], v[:, 1], q[c, :, 0] * v[:, 1] - q[c, :, 1] * v[:, 0],
-                         np.where(right[c], v[:, 0], 0.0)], axis=-1)
-    B = np.stack([col(nrm[0], 0), col(nrm[1], 1), col(nrm[2], 2), col(u[2], 2)], axis=-1)
+    wn, wu = _tip_wrench(nrm, q, right), _tip_wrench(u, q, right)     # (3, E, 4)
+    B = np.stack([wn[0], wn[1], wn[2], wu[2]], axis=-1)
     rhs = np.stack([np.stack([np.zeros(E), np.ones(E), t, np.full(E, -float(S))], axis=-1),
-                    -col(u[0], 0), -col(u[1], 1)], axis=-1)
-    det = np.linalg.det(B)
-    ok = np.abs(det) > 1e-9 * np.prod(np.linalg.norm(B, axis=-2), axis=-1)
-    B[~ok] = np.eye(4)
-    X = np.linalg.solve(B, rhs)                 # (E, 4, 3): x = X[0] + X[1] z1 + X[2] z2
+                    -wu[0], -wu[1]], axis=-1)
+    X, ok = _regular_solve(B, rhs, 1e-9)        # (E, 4, 3): x = X[0] + X[1] z1 + X[2] z2
     one, zero = np.ones(E), np.zeros(E)
     tau = [np.stack([zero, one, zero], -1), np.stack([zero, zero, one], -1), X[:, 3]]
     sides = np.stack([mu[:, None] * X[:, c] + sg * tau[c] for c in range(3)
@@ -519,21 +549,12 @@ def _held_by_bases(nrm: np.ndarray, u: np.ndarray, q: np.ndarray, t: np.ndarray,
     a, b >= 0; feasible iff some basis of four of the six edges gives a solution >= 0 (a
     basic feasible solution).  Fifteen 4x4 solves per point: the fallback."""
     E = t.size
-    G = np.empty((E, 4, 6))
-    for c in range(3):
-        for j, sg in enumerate((1.0, -1.0)):
-            f = nrm[c] + (sg * mu)[:, None] * u[c]
-            k = 2 * c + j
-            G[:, 0, k], G[:, 1, k] = f[:, 0], f[:, 1]
-            G[:, 2, k] = q[c, :, 0] * f[:, 1] - q[c, :, 1] * f[:, 0]
-            G[:, 3, k] = np.where(right[c], f[:, 0], 0.0)
+    G = np.stack([_tip_wrench(nrm[c] + (sg * mu)[:, None] * u[c], q[c], right[c])
+                  for c in range(3) for sg in (1.0, -1.0)], axis=-1)     # (E, 4, 6)
     B = np.moveaxis(G[:, :, _BASES], 2, 1)            # (E, 15, 4, 4)
-    det = np.linalg.det(B)
-    scale = np.prod(np.linalg.norm(B, axis=-2), axis=-1)
-    ok = np.abs(det) > 1e-12 * scale
-    B[~ok] = np.eye(4)
     rhs = np.stack([np.zeros(E), np.ones(E), t, np.full(E, -float(S))], axis=-1)
-    x = np.linalg.solve(B, np.broadcast_to(rhs[:, None, :, None], B.shape[:2] + (4, 1)))
+    x, ok = _regular_solve(B, np.broadcast_to(rhs[:, None, :, None], B.shape[:2] + (4, 1)),
+                           1e-12)
     return (ok & (x[..., 0] >= -_HOLD_EPS).all(axis=-1)).any(axis=-1)
 
 
@@ -570,9 +591,7 @@ def _settle_points(problem: Problem, theta: np.ndarray, s: np.ndarray, h0: np.nd
                          com_position(problem, th[go])[:, 0], right[:, go],
                          problem.jaw_force_weights,
                          np.full(go.size, problem.friction.mu_t_max))
-    xr = np.where(right[0], xs[0], np.where(right[1], xs[1], xs[2]))
-    xl = np.where(~right[0], xs[0], np.where(~right[1], xs[1], xs[2]))
-    return held, np.where(broken, np.nan, xr - xl)
+    return held, np.where(broken, np.nan, _jaw_opening(xs, right))
 
 
 def _settles(held: np.ndarray, w: np.ndarray, ok: np.ndarray) -> np.ndarray:
@@ -1139,17 +1158,10 @@ class _WindowEngine:
                                      np.where(after == 2,
                                               _CODE["held short of the pocket when lifted"],
                                               code[neg]))
-                # F's jaw-mate leaves: caught if F2's first contact is within tol
                 fB = who[neg] == 0
-                thF2 = np.where(fB, bpc[neg, 1], bc[neg, 1])
-                x_code = np.where(fB, _CODE["A leaves after first contact"],
-                                  _CODE["A' leaves after first contact"])
-                d_code = np.where(fB, _CODE["A' leaves after first contact"],
-                                  _CODE["A leaves after first contact"])
-                caught = thF2 <= p.theta_d + p.orientation_tolerance
-                code[neg] = np.where((after == 3) & ~caught, x_code,
-                                     np.where(after == 4, d_code, code[neg]))
-                final[neg] = np.where((after == 3) & caught, thF2, final[neg])
+                code[neg], final[neg] = _leave_codes(
+                    p, fB, np.where(after >= 3, after - 2, 0),
+                    np.where(fB, bpc[neg, 1], bc[neg, 1]), code[neg], final[neg])
         go = np.flatnonzero(_continues(js, who, th1, code) & self.continuation)
         if go.size:
             r = rows[go]
@@ -1228,6 +1240,11 @@ class _WindowEngine:
         pr = self.up[u[:, 0]]
         return u[:, 1], pr[:, 0], pr[:, 1], hs[comb[:, 1].astype(int)]
 
+    @staticmethod
+    def _path1_sides(side: int, n: int) -> np.ndarray:
+        """Sides (3, n) of path 1's tips A, A', F: right, left, right for F = B (side 0)."""
+        return np.stack([np.ones(n, bool), np.zeros(n, bool), np.full(n, side == 0)])
+
     def _t1_fn(self, side: int):
         def compute(i: np.ndarray, d: np.ndarray):
             fid, dA, dAp, dF = self._path1(side, i)
@@ -1255,8 +1272,7 @@ class _WindowEngine:
             th_a = cache.get(fid, jd, fn, 1)
             th_b = cache.get(fid, jd - _SQUEEZE_STEPS, fn, 1)
             h0 = np.stack([dA, dAp, dF])
-            right = np.stack([np.ones(i.size, bool), np.zeros(i.size, bool),
-                              np.full(i.size, side == 0)])
+            right = self._path1_sides(side, i.size)
             out = _squeezed(self.problem, th_a, th_b, d, h0, right, self.mu_t).astype(float)
             go = np.flatnonzero(out == 0)
             if go.size:
@@ -1282,8 +1298,7 @@ class _WindowEngine:
             th = (self._bc if side == 0 else self._bpc).get(
                 fid, np.rint(d / LATTICE_MM).astype(np.int64),
                 self._contact_fn("right" if side == 0 else "left"), 1)
-            right = np.stack([np.ones(i.size, bool), np.zeros(i.size, bool),
-                              np.full(i.size, side == 0)])
+            right = self._path1_sides(side, i.size)
             held, w = _settle_points(self.problem, th, d, np.stack([dA, dAp, dF]), right)
             return np.column_stack([held, w])
         return compute
@@ -1662,23 +1677,11 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         th_b = _contact(problem, a([dX + sb]), a([dF + sb]), a([off]),
                         "right" if fB else "left", theta)[1]
         h0, right = a([[dA], [dAp], [dF]]), a([[True], [False], [fB]])
-        lv = int(_stall_leaves(problem, a([th1]), a([d]), h0, right)[0])
         if _squeezed(problem, a([th1]), th_b, a([d]), h0, right, fr[:, 1])[0]:
             code = a([_CODE["squeezed up off the table"]])
-        elif lv:
-            # X leaves: caught by F2 within tol (at its first contact at d), or turned
-            # over; D' leaves: turned over (item 5d with P on the table)
-            thF2 = float(thBp[0] if fB else thB[0])
-            x_code, d_code = ((_CODE["A leaves after first contact"],
-                               _CODE["A' leaves after first contact"]) if fB else
-                              (_CODE["A' leaves after first contact"],
-                               _CODE["A leaves after first contact"]))
-            if lv == 2:
-                code = a([d_code])
-            elif thF2 <= problem.theta_d + problem.orientation_tolerance:
-                final = a([thF2])
-            else:
-                code = a([x_code])
+        elif (lv := _stall_leaves(problem, a([th1]), a([d]), h0, right))[0]:
+            code, final = _leave_codes(problem, a([fB]), lv, thBp if fB else thB, code,
+                                       final)
         else:
             # lifted: does the part slide into the pocket, or stay put?
             s, _, ok = _settle_s(a([d]))

@@ -553,8 +553,8 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
                 ranked.append(k)
     if not found:
         return None
-    picks = [(k, r.designs) for k, r in found if k in ranked] or [(found[-1][0],
-                                                                  found[-1][1].designs)]
+    picks = [(k, r.designs) for k, r in ([kr for kr in found if kr[0] in ranked]
+                                          or found[-1:])]
     # one window engine for all of them: its set-up and caches are shared
     arrs = [sd.arrays() for _, sd in picks]
     eng = _engine_arrays(problem, np.concatenate([a[0] for a in arrs]),
