@@ -663,7 +663,8 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         f"{t_cold:.2f} s (builds the NLP for the part, {r_cold.stats.build_s:.2f} s of it), "
         f"{rep} (NLP {st.nlp_s:.2f} s, closure LP "
         f"{st.lp_s:.2f} s, certificate {st.certify_s:.2f} s, polish {st.polish_s:.2f} s, "
-        f"second start {st.seed_s:.2f} s; {st.starts} starts; returned: {st.start}'s)")
+        f"second start {st.seed_s:.2f} s beside them, {st.seed_wait_s:.2f} s waited for; "
+        f"{st.starts} starts; returned: {st.start}'s)")
     rows_o = []
     equal = None
     for r in scaling:

@@ -284,7 +284,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     print(f"part {problem.name}: optimised design ({st.time_s:.2f} s: NLP {st.nlp_s:.2f} s over "
           f"{st.starts} starts, {st.nlp_iterations} IPOPT iterations; closure LP "
           f"{st.lp_s:.2f} s; certificate {st.certify_s:.2f} s; certified polish "
-          f"{st.polish_s:.2f} s, +{st.polish_gain_mm:.3f} mm; second start {st.seed_s:.2f} s)")
+          f"{st.polish_s:.2f} s, +{st.polish_gain_mm:.3f} mm; second start {st.seed_s:.2f} s "
+          f"beside them, {st.seed_wait_s:.2f} s waited for)")
     _print_design(res.design)
     if st.start != "NLP":
         print(f"  start: the best design of the {st.start.replace('k=', 'at k = ')}, "

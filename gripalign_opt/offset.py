@@ -455,20 +455,83 @@ def _jaw_opening(xs: np.ndarray, right: np.ndarray) -> np.ndarray:
 
 
 def _leave_codes(problem: Problem, fB: np.ndarray, leaves: np.ndarray, thF2: np.ndarray,
-                 code: np.ndarray, final: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                 code: np.ndarray, final: np.ndarray, holds: Callable[[np.ndarray], np.ndarray]
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """Outcome codes and final angles (rad) after :func:`_stall_leaves` at stalls for
     delta < 0 (first fixturing tip B where ``fB``; ``leaves`` its verdict; ``thF2`` the other
     fixturing tip's first contact at delta): F's jaw-mate leaving is caught by F2 within
     tol (aligned, final angle ``thF2``) or turns the part over; the other driving tip
-    leaving turns it over ("A/A' leaves after first contact").  ``code``, ``final``: the
+    leaving turns it over ("A/A' leaves after first contact").  A catch holds only where
+    the caught stall does: ``holds(c)`` gives :func:`_caught_holds` of the rows ``c``
+    caught (the part squeezed up off the table there is no catch; lifted, it may be held
+    short of the pocket).  ``code``, ``final``: the
     verdicts where no tip leaves."""
     x_code = np.where(fB, _CODE["A leaves after first contact"],
                       _CODE["A' leaves after first contact"])
     d_code = np.where(fB, _CODE["A' leaves after first contact"],
                       _CODE["A leaves after first contact"])
     caught = (leaves == 1) & (thF2 <= problem.theta_d + problem.orientation_tolerance)
+    verdict = np.zeros(caught.shape, dtype=int)
+    if caught.any():
+        c = np.flatnonzero(caught)
+        verdict[c] = holds(c)
     code = np.where((leaves == 1) & ~caught, x_code, np.where(leaves == 2, d_code, code))
-    return code, np.where(caught, thF2, final)
+    code = np.where(verdict == 1, _CODE["squeezed up off the table"],
+                    np.where(verdict == 3, _CODE["held short of the pocket when lifted"],
+                             code))
+    return code, np.where(caught & ((verdict == 0) | (verdict == 3)), thF2, final)
+
+
+def _caught_tips(H: np.ndarray, fB: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The tips of a caught stall, D', F and F2 (A', B, B' for F = B where ``fB``; A, B',
+    B for F = B'): their nominal heights (3, M) from those of A, A', B, B' ``H`` (M, 4),
+    and their sides (right jaw: True)."""
+    h0 = np.stack([np.where(fB, H[:, 1], H[:, 0]), np.where(fB, H[:, 2], H[:, 3]),
+                   np.where(fB, H[:, 3], H[:, 2])])
+    return h0, np.stack([~fB, fB, ~fB])
+
+
+def _caught_holds(problem: Problem, thF2: np.ndarray, delta: np.ndarray, H: np.ndarray,
+                  fB: np.ndarray, drop: Callable[[np.ndarray], tuple] | None = None
+                  ) -> np.ndarray:
+    """Where F's jaw-mate X left at a stall for ``delta`` < 0 (M,) and F2 caught the part
+    at ``thF2`` (rad): the frictionless balance of that stall, the other driving tip D',
+    F, F2 and P on the table, each jaw pushing ``jaw_force_weights`` (as
+    :func:`_stall_leaves`), then the drop into the pocket when lifted.  Returns per row 1
+    where P's force would be negative (the jaws squeeze the part up off the table:
+    tall_thin's design (50.78, 8.04, 12.05, 36.63) from -3 mm, ejected in simulation
+    without tip friction; a singular balance is no verdict), 3 where, lifted, it is held
+    short of the pocket along path 2 (D' and F2 on
+    one jaw, F on the other; ``drop(rows)`` gives :func:`_settle_points`' ``held``, ``w``
+    (n, K) and the mask ``ok`` of those rows' drop points, :func:`_settle_s`), else 0.
+    ``H`` (M, 4): the nominal heights of A, A', B, B'; F = B where ``fB``."""
+    h0, right = _caught_tips(H, fB)
+    lam, ok = _four_contact_forces(problem, thF2, delta, h0, right)
+    # a tip's force < 0 is no verdict: on 18 designs of random parts where it was, the
+    # simulation settled every time, at every tip friction (formulations/offset_response.md)
+    out = np.where(ok & (lam[:, 3] < 0), 1, 0)
+    go = np.flatnonzero(out == 0)
+    if drop is not None and go.size:
+        out[go] = np.where(_settles(*drop(go)), 3, 0)
+    return out
+
+
+def _four_contact_forces(problem: Problem, theta: np.ndarray, delta: np.ndarray,
+                         h0: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The frictionless forces (M, 4; part weights) of three tips (nominal heights ``h0``
+    (3, M) plus ``delta`` (M,), mm; sides ``right``) and P on the table, with the part at
+    ``theta`` (rad, (M,)) and each jaw pushing ``jaw_force_weights``: the part's three
+    equations and the right jaw's push, P's force vertical.  ``ok`` (M,): the balance is
+    regular and every tip meets the part."""
+    M = theta.size
+    th, _, broken, nrm, u, q, _ = _tip_frames(problem, theta, delta, h0, right)
+    W = np.zeros((M, 4, 4))
+    W[:, :, :3] = np.moveaxis(_tip_wrench(nrm, q, right), 0, -1)
+    W[:, 1, 3] = 1.0                           # the table's push at P, the origin
+    rhs = np.stack([np.zeros(M), np.ones(M), com_position(problem, th)[:, 0],
+                    np.full(M, -problem.jaw_force_weights)], axis=-1)
+    lam, ok = _regular_solve(W, rhs[..., None], 1e-12)
+    return lam[..., 0], ok & ~broken
 
 
 def _stall_leaves(problem: Problem, th1: np.ndarray, delta: np.ndarray, h0: np.ndarray,
@@ -482,17 +545,9 @@ def _stall_leaves(problem: Problem, th1: np.ndarray, delta: np.ndarray, h0: np.n
     A' for B') would be negative: X leaves and the part turns on, pushed by F and the
     other driving tip D' (item 5d); 2 where D''s would: D' leaves; else 0 (also where the
     balance is singular).  (P's own force negative is the squeeze, :func:`_squeezed`.)"""
-    M = th1.size
-    th, _, broken, nrm, u, q, _ = _tip_frames(problem, th1, delta, h0, right)
-    W = np.zeros((M, 4, 4))
-    W[:, :, :3] = np.moveaxis(_tip_wrench(nrm, q, right), 0, -1)
-    W[:, 1, 3] = 1.0                           # the table's push at P, the origin
-    rhs = np.stack([np.zeros(M), np.ones(M), com_position(problem, th)[:, 0],
-                    np.full(M, -problem.jaw_force_weights)], axis=-1)
-    lam, ok = _regular_solve(W, rhs[..., None], 1e-12)
-    lam, ok = lam[..., 0], ok & ~broken
+    lam, ok = _four_contact_forces(problem, th1, delta, h0, right)
     x = np.where(right[2], 0, 1)                 # X: A for F = B, A' for F = B'
-    r = np.arange(M)
+    r = np.arange(th1.size)
     return np.where(ok & (lam[r, x] < 0), 1, np.where(ok & (lam[r, 1 - x] < 0), 2, 0))
 
 
@@ -601,11 +656,16 @@ def _settles(held: np.ndarray, w: np.ndarray, ok: np.ndarray) -> np.ndarray:
     the pocket; a larger mu_t only widens their cones) or the drop is blocked (the path
     broken, or the jaws having to open): "held short of the pocket when lifted"
     (formulations/offset_response.md, item 5).  No fold test (_JUMP): theta_F(s) can turn
-    1 deg in one step smoothly where F's contact runs near a vertex."""
+    1 deg in one step smoothly where F's contact runs near a vertex.  The first point is
+    the stall itself or lies below it, off the path: where it is broken (the tip misses
+    the part that far down: tall_thin's catch at -4.755 mm, with B off the part at -4.80)
+    it blocks nothing."""
     last = ok.sum(axis=1) - 1
     before = ok & (np.arange(ok.shape[1])[None, :] < last[:, None])
-    opens = ok[:, 1:] & ~(w[:, 1:] <= w[:, :-1] + 1e-9)
-    return (before & held).any(axis=1) | opens.any(axis=1) | (ok & np.isnan(w)).any(axis=1)
+    opens = ok[:, 1:] & (w[:, 1:] > w[:, :-1] + 1e-9)     # NaN: the test below
+    broken = ok & np.isnan(w)
+    broken[:, 0] = False
+    return (before & held).any(axis=1) | opens.any(axis=1) | broken.any(axis=1)
 
 
 _FLAG_BITS = 52   # flag bits per float of a packed record (exact integers in a float64)
@@ -1074,6 +1134,12 @@ class _WindowEngine:
         # and so does what follows a stall at delta < 0 (squeezed up, or not settling)
         self._sqc = (_Cache(1, n_ids=len(self.t1r)), _Cache(1, n_ids=len(self.t1l)))
         self._spc = (_Cache(2, n_ids=len(self.t1r)), _Cache(2, n_ids=len(self.t1l)))
+        # a caught stall (F's jaw-mate left, F2 caught the part) depends on F2's
+        # combination and F's height: (B''s combination, B) for F = B, (B's, B') for B'
+        self.cc = (unique_rows(self.bpid, self.ir[:, 1]), unique_rows(self.bid, self.il[:, 1]))
+        self._chc = (_Cache(1, n_ids=len(self.cc[0][0])), _Cache(1, n_ids=len(self.cc[1][0])))
+        # and its drop along path 2: (held, jaw opening) per point, as _spc for path 1
+        self._c2p = (_Cache(2, n_ids=len(self.cc[0][0])), _Cache(2, n_ids=len(self.cc[1][0])))
         # path 2 depends on (F's side, F's height, F2's combination, where path 1 ended)
         self._n_fh = max(self.hr.size, self.hl.size)
         n_ids = 2 * _K1_MAX * self._n_fh * max(len(self.cb), len(self.cbp))
@@ -1161,7 +1227,8 @@ class _WindowEngine:
                 fB = who[neg] == 0
                 code[neg], final[neg] = _leave_codes(
                     p, fB, np.where(after >= 3, after - 2, 0),
-                    np.where(fB, bpc[neg, 1], bc[neg, 1]), code[neg], final[neg])
+                    np.where(fB, bpc[neg, 1], bc[neg, 1]), code[neg], final[neg],
+                    lambda c, rr=rows[neg], jj=js[neg], fb=fB: self._caught(rr[c], jj[c], fb[c]))
         go = np.flatnonzero(_continues(js, who, th1, code) & self.continuation)
         if go.size:
             r = rows[go]
@@ -1287,6 +1354,64 @@ class _WindowEngine:
                 held[m, k], w[m, k] = pts[:, 0] != 0, pts[:, 1]
                 out[go] = 2.0 * _settles(held, w, ok)
             return out[:, None]
+        return compute
+
+    def _caught(self, rows: np.ndarray, js: np.ndarray, fB: np.ndarray) -> np.ndarray:
+        """:func:`_caught_holds` of designs ``rows`` at lattice offsets ``js`` (F = B
+        where ``fB``), cached per (F2's combination, F's height)."""
+        out = np.zeros(rows.size, dtype=int)
+        for side in (0, 1):
+            m = fB if side == 0 else ~fB
+            if m.any():
+                ids = self.cc[side][1][rows[m]]
+                out[m] = self._chc[side].get(ids, js[m], self._caught_fn(side), 0)
+        return out
+
+    def _caught_stall(self, side: int, i: np.ndarray, jd: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Caught-stall ids ``i`` (``self.cc[side]``) at lattice offsets ``jd``: F2's
+        first-contact angles (rad) and the nominal heights (n, 4) of A, A', B, B' (NaN for
+        X, which is not a tip of the caught stall)."""
+        c = self.cc[side][0][i]
+        H = np.full((i.size, 4), np.nan)
+        if side == 0:    # F = B, F2 = B' (with A'), D' = A'
+            f2 = self.cbp[c[:, 0]]
+            H[:, 1], H[:, 3] = self.hl[f2[:, 0].astype(int)], self.hl[f2[:, 1].astype(int)]
+            H[:, 2] = self.hr[c[:, 1]]
+            th = self._bpc.get(c[:, 0], jd, self._contact_fn("left"), 1)
+        else:            # F = B', F2 = B (with A), D' = A
+            f2 = self.cb[c[:, 0]]
+            H[:, 0], H[:, 2] = self.hr[f2[:, 0].astype(int)], self.hr[f2[:, 1].astype(int)]
+            H[:, 3] = self.hl[c[:, 1]]
+            th = self._bc.get(c[:, 0], jd, self._contact_fn("right"), 1)
+        return th, H
+
+    def _caught_fn(self, side: int):
+        """:func:`_caught_holds` of caught-stall ids (``self.cc[side]``) at offsets d < 0
+        (mm), as a column for a :class:`_Cache`; the drop's points are cached per id
+        (:meth:`_caught_drop_fn`)."""
+        def compute(i: np.ndarray, d: np.ndarray):
+            th, H = self._caught_stall(side, i, np.rint(d / LATTICE_MM).astype(np.int64))
+
+            def drop(go):
+                _, pj, ok = _settle_s(d[go])
+                m, k = np.nonzero(ok)
+                pts = self._c2p[side].get(i[go][m], pj[m, k], self._caught_drop_fn(side))
+                held, w = np.zeros(ok.shape, dtype=bool), np.full(ok.shape, np.nan)
+                held[m, k], w[m, k] = pts[:, 0] != 0, pts[:, 1]
+                return held, w, ok
+            fB = np.full(i.size, side == 0)
+            return _caught_holds(self.problem, th, d, H, fB, drop)[:, None]
+        return compute
+
+    def _caught_drop_fn(self, side: int):
+        """:func:`_settle_points` of caught-stall ids along path 2 (D', F, F2) at the
+        drop's points (offsets d <= 0, mm), as two columns (held, jaw opening)."""
+        def compute(i: np.ndarray, d: np.ndarray):
+            th, H = self._caught_stall(side, i, np.rint(d / LATTICE_MM).astype(np.int64))
+            h0, right = _caught_tips(H, np.full(i.size, side == 0))
+            held, w = _settle_points(self.problem, th, d, h0, right)
+            return np.column_stack([held, w])
         return compute
 
     def _drop_fn(self, side: int):
@@ -1680,8 +1805,24 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         if _squeezed(problem, a([th1]), th_b, a([d]), h0, right, fr[:, 1])[0]:
             code = a([_CODE["squeezed up off the table"]])
         elif (lv := _stall_leaves(problem, a([th1]), a([d]), h0, right))[0]:
-            code, final = _leave_codes(problem, a([fB]), lv, thBp if fB else thB, code,
-                                       final)
+            H = a([[dA, dAp, dB, dBp]])
+
+            def drop(go):
+                # path 2's points: F2's first contact with D' on its jaw, at each shift
+                s, _, ok = _settle_s(a([d]))
+                K = s.shape[1]
+                dD, dF2, off2 = (dAp, dBp, xApBp) if fB else (dA, dB, xAB)
+                th2 = _contact(problem, dD + s[0], dF2 + s[0], np.full(K, off2),
+                               "left" if fB else "right", theta)[1]
+                h0c, rc = _caught_tips(H, a([fB]))
+                held, wo = _settle_points(problem, th2, s[0], np.repeat(h0c, K, axis=1),
+                                          np.repeat(rc, K, axis=1))
+                return held[None], wo[None], ok
+
+            code, final = _leave_codes(
+                problem, a([fB]), lv, thBp if fB else thB, code, final,
+                lambda c: _caught_holds(problem, (thBp if fB else thB)[c], a([d])[c], H[c],
+                                        a([fB])[c], drop))
         else:
             # lifted: does the part slide into the pocket, or stay put?
             s, _, ok = _settle_s(a([d]))

@@ -17,14 +17,16 @@
 5. **Polish** (:func:`_polish`).  A pattern search on the four heights judged by the
    certificate alone, whose offset rule for delta > 0 the NLP does not model.
 6. **Second start** (:func:`_sampler_seed`, ``seed_k``).  The sampler's best design over
-   the k of ``seed_k``, 6, 3 whose ranking fits a work budget, polished the same way; the
-   better certified design of the two is returned (``stats.start``).
+   the k of ``seed_k``, 6, 3 with few enough solutions to rank, polished the same way; the
+   better certified design of the two is returned (``stats.start``).  It does not depend
+   on the NLP, so it runs beside steps 1-5, in a helper process (:mod:`._worker`).
 """
 
 from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -38,8 +40,9 @@ from .geometry import chord, rotated_vertices
 from .closure import normals_span, signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
-from .offset import (_COARSE, LATTICE_MM, _engine, _engine_arrays, _default_reach_mm,
-                     theta_grid)
+from .offset import (_COARSE, LATTICE_MM, _Stopped, _default_reach_mm, _engine,
+                     _engine_arrays, theta_grid)
+from ._worker import Background
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -69,6 +72,9 @@ class OptimizeStats:
     polish_gain_mm: float = 0.0
     seed_s: float = 0.0
     start: str = "NLP"
+    #: of ``seed_s``, the time the caller waited for the second start (the rest ran beside
+    #: the NLP and the polish, in a helper process or on a thread: :mod:`._worker`)
+    seed_wait_s: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -420,13 +426,15 @@ def _rank(cert: Certificate, half_width_mm: float | None = None) -> tuple[float,
 
 
 def _search(problem: Problem, design: Design, window: tuple[float, float],
-            steps: tuple[float, ...], max_rounds: int, target_mm: float = math.inf
+            steps: tuple[float, ...], max_rounds: int, target_mm: float = math.inf,
+            stop: threading.Event | None = None
             ) -> tuple[Design, int, float, tuple[float, float]]:
     """The polish's pattern search from a valid design with the given window (mm).
     The windows of a round are scanned only a little beyond the best half-width (enough
     to rank them) and never beyond ``target_mm``, where the search stops.  Returns the
     best design (certified without a window), the number of improving rounds, its
-    half-width and window as scanned (mm)."""
+    half-width and window as scanned (mm).  ``stop``: set, a round's window engine raises
+    ``_Stopped`` at its next block."""
     best, c0 = design, design.certificate
     lo, hi = window
     best_key = _rank(c0, max(0.0, min(-lo, hi)))
@@ -451,6 +459,7 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             # candidates out, so only the others are built and judged at nominal (the same
             # set as judging all first: a candidate counts only if both hold)
             eng = _engine_arrays(problem, H, O, np.ones(len(H), dtype=bool))
+            eng.stop = stop
             rows = np.flatnonzero(eng.aligned_both_ways(int(round(best_key[0] / LATTICE_MM))
                                                         + 1))
             cands = {int(i): Design.from_heights(problem, *H[i], method="optimize")
@@ -514,34 +523,38 @@ def _certified(problem: Problem, start: Design, best: Design, rounds: int, hw0: 
 
 #: The sampler at this k gives the polish its second start (:func:`_sampler_seed`).
 SEED_K = 10
-#: The second start uses the finest k of (seed_k, 6, 3) whose sampled solutions times the
-#: coarse steps to the scan's cap stay within this many (the ranking's cost; fig11 at
-#: k = 10 needs about 64 000; if none fits, the smallest k with solutions).
-SEED_BUDGET = 250_000
+#: The second start ranks the sampled solutions of each k of (seed_k, 6, 3) that has at
+#: most this many (the ranking's cost; fig11 has 1149 at k = 10, many_vertices 4798); if
+#: none has so few, those of the smallest k with solutions.
+SEED_SOLUTIONS = 6000
 #: The second start gets the polish's last step only if its coarse steps reach this
 #: fraction of the NLP design's half-width.
 SEED_PROMISE = 0.75
 
 
-def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
+def _sampler_seed(problem: Problem, k_max: int, cap_mm: float | None = None, *,
+                  stop: threading.Event | None = None
                   ) -> tuple[Design, tuple[float, float], int] | None:
     """The best design of the sampler at small k, as a start for the polish.
 
     The NLP models the stall rule, so its optimum can sit in another basin of the
     certificate's window than the best sampled designs (formulations/robust_design.md,
-    "Second start").  Each k of (``k_max``, 6, 3) (those <= ``k_max``) whose solutions
-    times the coarse steps to ``cap_mm`` fit ``SEED_BUDGET`` is ranked, except one whose
-    lattice a finer ranked k contains (k = 3 in 6); if none fits, the smallest with
-    solutions.  Solutions are ranked by windows scanned to ``cap_mm`` (mm, rounded up to a
-    coarse step, so a capped tie is a window that reaches the cap).  Returns the best with
-    its capped window and its k, or None when the sampler finds none.
+    "Second start").  Each k of (``k_max``, 6, 3) (those <= ``k_max``) with at most
+    ``SEED_SOLUTIONS`` solutions is ranked, except one whose lattice a finer ranked k
+    contains (k = 3 in 6); if none has so few, the smallest with solutions.  Solutions are
+    ranked by half-widths scanned to ``cap_mm`` (mm, rounded up to a coarse step, so a
+    capped tie is a window that reaches the cap; None: the default reach, every window
+    to its ends).  Nothing here depends on the NLP, so it can run beside it.  Returns the
+    best with its window (scanned a little beyond its half-width, :func:`_scan_cap`) and
+    its k, or None when the sampler finds none.  ``stop``: set, the ranking raises
+    ``_Stopped`` at its next block.
     """
     from .sampler import _rank_order, sample_designs
 
     coarse = _COARSE * LATTICE_MM
+    cap_mm = _default_reach_mm(problem) if cap_mm is None else cap_mm
     cap_mm = math.ceil(cap_mm / coarse - 1e-9) * coarse
     ks = sorted({k_max, *(k for k in (6, 3) if k < k_max)}, reverse=True)
-    steps = max(1.0, cap_mm / coarse)
     found, ranked = [], []
     for k in ks:
         if any(r % k == 0 for r in ranked):
@@ -549,7 +562,7 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
         res = sample_designs(problem, k, rank=False, progress=False)
         if res.success:
             found.append((k, res))
-            if len(res.designs) * steps <= SEED_BUDGET:
+            if len(res.designs) <= SEED_SOLUTIONS:
                 ranked.append(k)
     if not found:
         return None
@@ -559,17 +572,39 @@ def _sampler_seed(problem: Problem, k_max: int, cap_mm: float
     arrs = [sd.arrays() for _, sd in picks]
     eng = _engine_arrays(problem, np.concatenate([a[0] for a in arrs]),
                          np.concatenate([a[1] for a in arrs]))
+    eng.stop = stop
     hws = eng.half_widths(cap_mm, top=True)   # only the best is used
     j = int(_rank_order(hws, np.concatenate([sd.margin_mm for _, sd in picks]),
                         np.concatenate([sd.closure_margin for _, sd in picks]))[0])
     if hws[j] <= 0:
         return None
-    wl, wh = eng.windows(cap_mm, np.array([j]))
+    wl, wh = eng.windows(min(cap_mm, _scan_cap(float(hws[j]), math.inf)), np.array([j]))
     window = (float(wl[j]), float(wh[j]))
     starts = np.cumsum([0] + [len(sd) for _, sd in picks])
     i = int(np.searchsorted(starts, j, side="right")) - 1
     k, sd = picks[i]
     return sd[j - int(starts[i])], window, k             # no designs built but the winner
+
+
+def _second_start(problem: Problem, seed_k: int, target_mm: float,
+                  stop: threading.Event | None = None) -> tuple | None:
+    """The second start and its coarse polish, as plain data (it may run in a helper
+    process, :mod:`._worker`): the sampler's best window (mm) and k
+    (:func:`_sampler_seed`), then the heights (mm), improving rounds, half-width and
+    window (mm) that :func:`_search` reaches from it with steps ``POLISH_STEPS_MM[:-1]``.
+    None: no sampled design, or ``stop`` was set.  Independent of the NLP, so it runs
+    beside it."""
+    try:
+        seed = _sampler_seed(problem, seed_k, target_mm if math.isfinite(target_mm) else None,
+                             stop=stop)
+        if seed is None:
+            return None
+        design, window, k = seed
+        sp, rounds, hw, w2 = _search(problem, design, window, POLISH_STEPS_MM[:-1],
+                                     POLISH_ROUNDS, target_mm, stop=stop)
+        return window, k, tuple(float(v) for v in sp.arrays()[0]), rounds, hw, w2
+    except _Stopped:
+        return None
 
 
 def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) -> np.ndarray:
@@ -606,11 +641,12 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         (:func:`_polish`; steps ``POLISH_STEPS_MM``): the NLP models the stall rule, the
         certificate the continuation past the first contact for delta > 0.
     seed_k : int or None
-        With ``polish``, also polish the best design of the sampler at this k, or at 6 or
-        3 when ranking its solutions would cost too much (a second start,
-        :func:`_sampler_seed`, ``SEED_BUDGET``), and return the better of the two; None:
-        the NLP's start only.  ``stats.start`` says which start the returned design came
-        from.
+        With ``polish``, also polish the best design of the sampler at this k and at 6
+        (at 3 when no k has at most ``SEED_SOLUTIONS`` solutions to rank; a second start,
+        :func:`_sampler_seed`), and return the better of the two; None: the NLP's start
+        only.  ``stats.start`` says which start the returned design came from.  Without
+        a target the second start runs beside the NLP, in a helper process where there
+        is a second core (``GRIPALIGN_WORKER=0``: on a thread).
     target_mm : float or None
         Half-width (mm) that is enough: the polish and the second start stop once a design
         reaches it, and windows are scanned no further while ranking candidates (the
@@ -642,8 +678,26 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                                       and not isinstance(target_mm, bool) and target_mm > 0):
         raise GripAlignError(f"target_mm: must be None or a number > 0 (mm), got {target_mm!r}")
     target = math.inf if target_mm is None else float(target_mm)
-    cap_rank = None if target_mm is None else target
     t_start = time.perf_counter()
+    second = None
+    if polish and seed_k is not None:
+        # the second start does not depend on the NLP, so without a target it runs beside
+        # it from now on; with one it may not be needed at all
+        second = Background("gripalign_opt.optimize._second_start", (problem, seed_k, target),
+                            eager=not math.isfinite(target))
+    try:
+        return _optimize(problem, n_theta, margin_mm, window_slack_mm, max_refine,
+                         keep_candidates, polish, target, second, t_start)
+    finally:
+        if second is not None:
+            second.cancel()     # a failure or an error: the thread stops at its next block
+
+
+def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm: float,
+              max_refine: int, keep_candidates: bool, polish: bool, target: float,
+              second: Background | None, t_start: float) -> OptimizeResult:
+    """:func:`optimize_design` past its checks; ``second``: the second start, if any."""
+    cap_rank = None if math.isinf(target) else target
     timers = {"build": 0.0, "nlp": 0.0, "lp": 0.0, "certify": 0.0}
     statuses: list[str] = []
     iters = outer = 0
@@ -899,16 +953,18 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     t_polish = time.perf_counter() - t0
     t0 = time.perf_counter()
     start = "NLP"
-    if polish and seed_k is not None and polished.certificate.half_width_mm < target:
+    t_seed = t_wait = 0.0
+    if second is not None and polished.certificate.half_width_mm < target:
         c = polished.certificate
-        # with a target, rank the seeds to it: a tie capped short of it says nothing
-        seed = _sampler_seed(problem, seed_k, target if math.isfinite(target) else
-                             _scan_cap(c.half_width_mm, target))
-        if seed is not None:
-            # the coarse steps first; the last step and the full certificate only for a
-            # start that comes near the NLP's design (they cost the most)
-            sp, r2, hw2, w2 = _search(problem, seed[0], seed[1], POLISH_STEPS_MM[:-1],
-                                      POLISH_ROUNDS, target)
+        got = second.result()
+        t_wait = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        if got is not None:
+            w_seed, k_seed, h2, r2, hw2, w2 = got
+            sp = Design.from_heights(problem, *h2, method="optimize")
+            sp = sp.with_certificate(certify_many(problem, [sp], window=False)[0])
+            # the last step and the full certificate only for a start whose coarse steps
+            # come near the NLP's design (they cost the most)
             if hw2 >= SEED_PROMISE * c.half_width_mm and hw2 < target:
                 sp, r3, hw2, _ = _search(problem, sp, w2, POLISH_STEPS_MM[-1:], POLISH_ROUNDS,
                                          target)
@@ -918,15 +974,17 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
                 if cs.valid and _rank(cs) > _rank(c):
                     sp = sp.with_certificate(cs)
                     candidates.append(sp)
-                    hw0 = min(-seed[1][0], seed[1][1])
-                    polished, rounds, start = sp, r2, f"sampler k={seed[2]}"
+                    hw0 = min(-w_seed[0], w_seed[1])
+                    polished, rounds, start = sp, r2, f"sampler k={k_seed}"
                     best = (best[0], sp, best[2], best[3])
-    t_seed = time.perf_counter() - t0
+        t_seed = second.elapsed + time.perf_counter() - t0
+        if second.where == "caller":
+            t_wait = 0.0    # run here: its time is all in t_seed
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
                        tuple(statuses), lp_status, refine, nt, COPIES.size, mg,
                        t_polish, rounds, polished.certificate.half_width_mm - hw0,
-                       t_seed, start)
+                       t_seed, start, t_wait)
     # the NLP's binding rows describe the NLP's optimum, not a design from the sampler's start
     lim = nlp.binding(best[2].heights, best[2].s, best[3]) if start == "NLP" else ()
     return OptimizeResult(True, "optimal", "", best[1], best[2].s, st,

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from gripalign_opt import example_design, load_design, offset_response, offset_window
+from gripalign_opt import (example_design, load_design, load_problem, offset_response,
+                           offset_window)
 from gripalign_opt import offset as O
 
 DATA = Path(__file__).parent / "data"
@@ -179,6 +180,57 @@ def test_below_zero_the_part_must_settle():
     assert offset_response(d.problem, d, 0.0).strict
 
 
+def _brute_caught_forces(problem, design, delta, theta):
+    """The frictionless forces (part weights) of A, B', B and P on the table with the
+    part at ``theta``, each jaw pushing ``jaw_force_weights``: contact points and inward
+    normals from the posed polygon, the part's force and moment balance about P and the
+    right jaw's push, solved as one 4x4 system."""
+    h = design.heights
+    V = _posed(problem, theta, 0.0)
+    cols, rows_right = [], []
+    for name, side in (("d_A", "right"), ("d_B_prime", "left"), ("d_B", "right")):
+        z = h[name] + delta
+        q = np.array([_jaw_x(V, z, side), z])
+        i = _edge_at(V, q)
+        e = V[(i + 1) % len(V)] - V[i]
+        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)     # inward: the polygon is CCW
+        cols.append([n[0], n[1], q[0] * n[1] - q[1] * n[0]])
+        rows_right.append(n[0] if side == "right" else 0.0)
+    c, s = math.cos(theta), math.sin(theta)
+    com = np.array([[c, -s], [s, c]]) @ np.asarray(problem.com, dtype=float)
+    M = np.zeros((4, 4))
+    M[:3, :3] = np.array(cols).T
+    M[:3, 3] = [0.0, 1.0, 0.0]                   # the table's push at P, the origin
+    M[3, :3] = rows_right
+    rhs = np.array([0.0, 1.0, com[0], -problem.jaw_force_weights])  # the weight; the jaw
+    return np.linalg.solve(M, rhs)
+
+
+def test_below_zero_a_caught_part_must_stay_on_the_table():
+    """tall_thin, the design the optimiser found before this check (model window then
+    [-8.04, +9.98] mm): below 0 B' meets the part at theta_d, A' leaves and B catches it
+    at B's first contact.  From -3 mm B catches it at 13.91 deg (one edge of the part),
+    where in the frictionless balance of A, B', B and P the table would have to pull:
+    closing squeezes the part up (offset_response.md item 5, delta < 0; the simulation
+    ejects it without tip friction, tests/test_sim.py).  The balance is checked by brute
+    force at the catch, A and B touching the part on the table."""
+    from gripalign_opt.design import Design
+
+    p = load_problem("tall_thin")
+    d = Design.from_heights(p, 50.783, 8.045, 12.053, 36.625)
+    for delta, guess, squeezed in ((-2.0, 13.43, False), (-5.0, 13.91, True)):
+        model = offset_response(p, d, delta)
+        assert model.first_contact == "B_prime"
+        th = _brute_pose(p, d, delta, 0.0, math.radians(guess))
+        lam = _brute_caught_forces(p, d, delta, th)
+        assert (lam[:3] > 0).all() and bool(lam[3] < 0) is squeezed, (delta, lam)
+        if squeezed:
+            assert model.outcome == "squeezed up off the table", model
+        else:
+            assert model.aligned and model.alignment == "settled", model
+            assert model.final_theta_deg == pytest.approx(math.degrees(th), abs=0.01)
+
+
 def test_optimised_fig11_design_kicked_over_at_1_25():
     """The simulation (50 of 50): B touches at 23.9 deg, A leaves, the part is flipped to
     58 deg.  The model: A leaves as B touches, and B' cannot reach the part at that
@@ -208,13 +260,15 @@ def test_window_matches_a_fine_scan_with_the_continuation():
 
 
 @pytest.mark.parametrize("name, heights, why", [
-    ("near_theta_c", (67.948, 1.19, 24.381, 80.782), "held short of the pocket when lifted"),
-    ("tall_thin", (57.762, 14.242, 21.06, 34.504), "A' leaves after first contact")])
+    ("many_vertices", (39.982, 0.939, 30.015, 33.064), "held short of the pocket when lifted"),
+    ("tall_thin", (57.762, 14.242, 21.06, 34.504), "A' leaves after first contact"),
+    ("tall_thin", (50.783, 8.045, 12.053, 36.625), "squeezed up off the table")])
 def test_low_end_matches_a_fine_scan_with_the_below_zero_checks(name, heights, why):
     """The window engine against offset_response on a 0.01 mm scan below 0, for designs
-    whose low end is set by the held-short check and by the tip-leaving check (offset_
-    response.md item 5, delta < 0): the engine's cached drop points and stall balance
-    give the single-design reference's verdicts, and aligned offsets form an interval."""
+    whose low end is set by the held-short check, the tip-leaving check and the caught
+    stall's balance (offset_response.md item 5, delta < 0): the engine's cached drop
+    points and stall balances give the single-design reference's verdicts, and aligned
+    offsets form an interval."""
     from gripalign_opt import load_problem
     from gripalign_opt.design import Design
 

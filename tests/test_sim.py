@@ -509,6 +509,33 @@ def test_lifted_below_zero_the_part_settles_unless_three_tips_hold_it_short(engi
 
 
 @pytest.mark.parametrize("engine", ENGINES)
+def test_below_zero_a_caught_part_is_squeezed_up_where_the_model_says(engine):
+    """tall_thin's design of the optimiser before the check (model window then
+    [-8.04, +9.98] mm): A' leaves at B''s first contact and B catches the part; from
+    -3 mm the table would have to pull at the catch (frictionless balance,
+    offset_response.md item 5, delta < 0).  Without tip friction the simulation ejects
+    the part there and settles it at -2 mm; with friction it holds (the model judges the
+    worst friction of the box, mu_t = 0 here)."""
+    p = load_problem("tall_thin")
+    d = Design.from_heights(p, 50.783, 8.045, 12.053, 36.625)
+    f = p.friction
+    assert f.mu_t_min == 0.0
+    for delta, squeezed in ((-2.0, False), (-5.0, True)):
+        model = offset_response(p, d, delta)
+        assert (model.outcome == "squeezed up off the table") is squeezed, (delta, model)
+        r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=0.5 * f.mu_s_max, mu_t=0.0)
+        assert r.settled is not squeezed, (delta, r)
+        if squeezed:
+            assert r.outcome == "ejected", r
+        else:
+            assert set(r.contacts) == {"A", "B", "B_prime"}, r
+            assert r.final_theta_deg == pytest.approx(model.final_theta_deg, abs=0.1)
+    r = simulate(p, d, engine=engine, offset_mm=-5.0, mu_s=0.5 * f.mu_s_max,
+                 mu_t=0.5 * f.mu_t_max)
+    assert r.settled, r
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engine):
     """tall_thin's design of the optimiser before the check (model window then
     [-14.24, +14.235] mm): below 0 B' meets the part at theta_d = 12 deg whatever the
