@@ -115,8 +115,9 @@ class Background:
     name (``"gripalign_opt.optimize._second_start"``).
 
     :meth:`result` waits for the value (raising what ``fn`` raised); :meth:`cancel` sets
-    ``stop`` and waits for the call to end.  ``elapsed``: the call's own time (s), once
-    it has ended; ``where``: "process", "thread" or "caller".
+    ``stop`` and waits for the call to end.  One of the two must be called: the helper
+    serves no other call until then.  ``elapsed``: the call's own time (s), once it has
+    ended; ``where``: "process", "thread" or "caller".
     """
 
     def __init__(self, fn: str, args: tuple, *, eager: bool):
@@ -156,8 +157,9 @@ class Background:
             self._err = e
         self.elapsed = time.perf_counter() - t0
 
-    def _collect(self) -> None:
-        """The helper's answer; on any failure of the helper, the call run here."""
+    def _collect(self, *, rerun: bool = True) -> None:
+        """The helper's answer; on any failure of the helper, the call run here (if
+        ``rerun``: not for a call being cancelled)."""
         h, self._helper = self._helper, None
         try:
             kind, value, elapsed = h.receive()
@@ -165,8 +167,9 @@ class Background:
             _drop_helper(h)     # mid-message (e.g. Ctrl-C): the pipe cannot be trusted
             if not isinstance(e, Exception):
                 raise
-            self.where = "caller"
-            self._run()
+            if rerun:
+                self.where = "caller"
+                self._run()
             return
         h.busy = False
         self.elapsed = elapsed
@@ -202,7 +205,7 @@ class Background:
                 self._done = True
                 return
             try:
-                self._collect()
+                self._collect(rerun=False)
             finally:
                 self._done = True
         elif self._thread is not None:

@@ -262,13 +262,14 @@ def test_window_matches_a_fine_scan_with_the_continuation():
 @pytest.mark.parametrize("name, heights, why", [
     ("many_vertices", (39.982, 0.939, 30.015, 33.064), "held short of the pocket when lifted"),
     ("tall_thin", (57.762, 14.242, 21.06, 34.504), "A' leaves after first contact"),
-    ("tall_thin", (50.783, 8.045, 12.053, 36.625), "squeezed up off the table")])
+    ("tall_thin", (50.783, 8.045, 12.053, 36.625), "squeezed up off the table"),
+    ("tall_thin", (58.8178, 17.0327, 18.5015, 33.1033), "held short of the pocket when lifted")])
 def test_low_end_matches_a_fine_scan_with_the_below_zero_checks(name, heights, why):
     """The window engine against offset_response on a 0.01 mm scan below 0, for designs
-    whose low end is set by the held-short check, the tip-leaving check and the caught
-    stall's balance (offset_response.md item 5, delta < 0): the engine's cached drop
-    points and stall balances give the single-design reference's verdicts, and aligned
-    offsets form an interval."""
+    whose low end is set by the held-short check, the tip-leaving check, the caught
+    stall's balance and its drop along path 2 (offset_response.md item 5, delta < 0): the
+    engine's cached drop points and stall balances give the single-design reference's
+    verdicts, and aligned offsets form an interval."""
     from gripalign_opt import load_problem
     from gripalign_opt.design import Design
 

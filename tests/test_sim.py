@@ -509,6 +509,29 @@ def test_lifted_below_zero_the_part_settles_unless_three_tips_hold_it_short(engi
 
 
 @pytest.mark.parametrize("engine", ENGINES)
+def test_lifted_from_a_catch_three_tips_can_hold_the_part_short(engine):
+    """A tall_thin design of the sampler (k = 8) below 0: B' meets the part at theta_d, A'
+    leaves and B catches it at B's first contact (12.64 deg at -1 mm, 13.27 at -2).
+    Lifted, the part drops along path 2 (A and B on the right jaw, B' on the left) into
+    the pocket, unless three tips with friction hold it there: at mu_t_max they do, which
+    the model now says (offset_response.md item 5, "Lifted from a catch"); with little
+    friction it slides into the four-tip pocket at theta_d."""
+    p = load_problem("tall_thin")
+    d = Design.from_heights(p, 58.8178, 17.0327, 18.5015, 33.1033)
+    f = p.friction
+    for delta in (-1.0, -2.0):
+        model = offset_response(p, d, delta)
+        assert model.outcome == "held short of the pocket when lifted", (delta, model)
+        for mu_t, settles in ((0.01, True), (f.mu_t_max, False)):
+            r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=0.5 * f.mu_s_max,
+                         mu_t=mu_t)
+            assert set(r.contacts) == {"A", "B", "B_prime"}, (delta, mu_t, r)
+            assert r.final_theta_deg == pytest.approx(model.final_theta_deg, abs=0.1)
+            assert (len(r.lifted_contacts) == 4
+                    and abs(r.lifted_theta_deg - p.theta_d_deg) < 0.1) is settles, r
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 def test_below_zero_a_caught_part_is_squeezed_up_where_the_model_says(engine):
     """tall_thin's design of the optimiser before the check (model window then
     [-8.04, +9.98] mm): A' leaves at B''s first contact and B catches the part; from
