@@ -54,7 +54,8 @@ OUTCOMES = (ALIGNED, "tip below table", "tips over while pushing", "jammed early
             "falls away from A (theta_T/theta_E)", "no form closure",
             "stalls: wedged jam (15w)", "A leaves after first contact",
             "A' leaves after first contact", "slips when lifted",
-            "squeezed up off the table", "held short of the pocket when lifted")
+            "squeezed up off the table", "held short of the pocket when lifted",
+            "too weak to lift it into the pocket")
 _CODE = {name: i for i, name in enumerate(OUTCOMES)}
 _TOPPLE_CODES = np.array([_CODE["ejected: A passes over the part (16)"],
                           _CODE["stalls: rolling condition (15) fails"],
@@ -278,7 +279,7 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
             forces.append(f)
     # unpacked per point, then placed (the padding: False, 0): no (M, K, record) array
     b_, st_, z_, f_ = _unpack_points(rec, mus.size)
-    broken, step = np.zeros((M, K), dtype=bool), np.zeros((M, K), dtype=bool)
+    broken, step = np.zeros((M, K), dtype=bool), np.zeros((M, K), dtype=np.int64)
     zmin, flags = np.zeros((M, K)), np.zeros((mus.size, 4, M, K), dtype=bool)
     broken[m, k], step[m, k], zmin[m, k] = b_, st_, z_
     flags[:, :, m, k] = f_
@@ -365,6 +366,13 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
     jump = np.abs(th[E:] - th[:E]) > _JUMP
     w = np.where(broken, np.nan, _jaw_opening(xs, np.concatenate([right, right], axis=1)))
     opens = w[E:] > w[:E] + 1e-9
+    # the jaws must do the lift's work: each pushes with S, so closing them by w_a - w_b
+    # gives S (w_a - w_b) part-weight mm, and the COM rises by s_a - s_b (P's lift) plus
+    # what the turn adds; short of that the squeeze cannot raise the part (tall_thin's
+    # design (52.90, 5.34, 12.05, 44.79) on path 2 from +5.35 mm: the simulation stalls)
+    zc = com_position(problem, th)[:, 1]
+    rise = (s[:E] - s[E:]) + (zc[E:] - zc[:E])
+    weak = problem.jaw_force_weights * (w[:E] - w[E:]) < rise - 1e-9
     zmin = V[:E, :, 1].min(axis=-1)
     flags = np.empty((mus.size, 4, E), dtype=bool)
     for i, mu in enumerate(mus):
@@ -384,7 +392,8 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
         flags[i, 0] = ~((lam[0] >= 0) | (lam[1] >= 0) | (lam[2] >= 0))
         for j in range(3):
             flags[i, j + 1] = lam[j] < 0
-    return broken[:E], jump | opens, zmin, flags
+    # 1: a kinematic stop; 2: the jaws too weak only
+    return broken[:E], np.where(jump | opens, 1, np.where(weak, 2, 0)), zmin, flags
 
 
 #: Lattice steps from a stall at delta < 0 to the next point of the rising path (mm:
@@ -423,7 +432,7 @@ def _squeezed(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, delta: np.nd
                                               delta[go] - PATH_STEP_MM, h0[:, go],
                                               right[:, go], np.unique(mu_t))
         free = ~flags.any(axis=1)        # (n_mu, M): no tip leaves, no lock
-        out[go] = ~broken & ~step & free.any(axis=0)
+        out[go] = ~broken & (step == 0) & free.any(axis=0)
     return out
 
 
@@ -695,7 +704,7 @@ def _unpack_points(rec: np.ndarray, n_mu: int) -> tuple[np.ndarray, ...]:
     words = rec[..., 3:].astype(np.int64)
     for f in range(n_mu * 4):
         flags[f] = (words[..., f // _FLAG_BITS] >> (f % _FLAG_BITS)) & 1
-    return (rec[..., 0] != 0, rec[..., 1] != 0, rec[..., 2],
+    return (rec[..., 0] != 0, rec[..., 1].astype(np.int64), rec[..., 2],
             flags.reshape((n_mu, 4) + lead))
 
 
@@ -706,7 +715,7 @@ def _path_verdict(ok: np.ndarray, last: np.ndarray, broken: np.ndarray, step: np
     a vertex under the table; the others as :func:`_path_points` gives them."""
     M, K = ok.shape
     end = np.arange(K)[None, :] >= last[:, None]
-    stop = _first(ok & (broken | (step & ~end) | low))
+    stop = _first(ok & (broken | ((step > 0) & ~end) | low))
     live = ok & ~end
     leave_at, leave_who = np.full(M, K), np.full(M, -1)
     stall_at = stop.copy()
@@ -722,8 +731,12 @@ def _path_verdict(ok: np.ndarray, last: np.ndarray, broken: np.ndarray, step: np
         leave_at = np.where(lv, kmu, leave_at)
         stall_at = np.minimum(stall_at, halt)
     left = leave_at < K
+    r, at = np.arange(M), np.minimum(stall_at, K - 1)
+    # the stall where only the jaws' strength stops the rise (not a lock, fold or break)
+    weak = (stall_at < K) & (stall_at == stop) & (step[r, at] == 2) & ~broken[r, at] & \
+        ~low[r, at]
     return (np.where(left, leave_at, stall_at),
-            np.where(left, leave_who, np.where(stall_at < K, 3, -1)))
+            np.where(left, leave_who, np.where(stall_at < K, np.where(weak, 4, 3), -1)))
 
 
 _N_STRIDES = 31   # strides _COARSE * 2**m, m = 0 .. 30 (_path_stride)
@@ -830,6 +843,9 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     at = np.full(M, K)                        # path index where the motion ends
     stall = (why1 >= 2) | (k2 <= k1)
     at = np.where(stall, np.minimum(k1, k2), at)
+    # the stall is the jaws too weak to raise the part on (_path_points): lifted, gravity
+    # pulls it back down the path, away from the raised pocket
+    weak = stall & (why1 == 4) & (k1 < k2)
     final = np.where(stall, np.minimum(thF, thF2)[rows, np.minimum(at, last)], final)
     code = np.where(stall, _CODE["jammed early"], code)
     leave_code = np.where(fB, _CODE["A leaves after first contact"],
@@ -864,7 +880,8 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
         l2 = ok2.sum(axis=1) - 1
         r2 = np.arange(c.size)
         code[c] = np.where(why2 < 0, _CODE[ALIGNED],
-                           np.where(why2 == 3, _CODE["jammed early"], other_code[c]))
+                           np.where(why2 >= 3, _CODE["jammed early"], other_code[c]))
+        weak[c] = why2 == 4
         at[c] = np.where(why2 < 0, K, k1[c] + kk2)
         final[c] = th2[r2, np.minimum(kk2, l2)]
     tol = problem.orientation_tolerance
@@ -872,6 +889,8 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     code = np.where(stalled & (final > problem.theta_d + tol), _CODE["over-rotated"], code)
     code = np.where(stalled & (np.abs(final - problem.theta_d) <= tol), _CODE[ALIGNED], code)
     reached = at >= K
+    code = np.where(weak & (code == _CODE[ALIGNED]), _CODE["too weak to lift it into the pocket"],
+                    code)
     align = np.where(code != _CODE[ALIGNED], 0, np.where(reached, 1, 2))
     lift = delta - np.where(reached, 0.0, s[rows, np.minimum(at, last)])
     return code, final, align, lift

@@ -259,6 +259,21 @@ def test_window_matches_a_fine_scan_with_the_continuation():
     assert offset_response(d.problem, d, hi + 0.02).outcome == "A leaves after first contact"
 
 
+def test_top_end_matches_a_fine_scan_where_the_jaws_are_too_weak():
+    """The window engine against offset_response on a 0.01 mm scan below the top end of a
+    design whose top end is the jaws' work check (offset_response.md item 5c): the
+    engine's cached path points give the reference's verdicts."""
+    from gripalign_opt.design import Design
+
+    p = load_problem("tall_thin")
+    d = Design.from_heights(p, 52.899, 5.345, 12.053, 44.791)
+    _, hi = offset_window(p, d)
+    ds = np.arange(hi - 1.0, hi + 0.3, 0.01)
+    al = np.array([offset_response(p, d, x).aligned for x in ds])
+    assert al[ds < hi - 0.011].all() and not al[ds > hi + 0.011].any(), hi
+    assert offset_response(p, d, hi + 0.02).outcome == "too weak to lift it into the pocket"
+
+
 @pytest.mark.parametrize("name, heights, why", [
     ("many_vertices", (39.982, 0.939, 30.015, 33.064), "held short of the pocket when lifted"),
     ("tall_thin", (57.762, 14.242, 21.06, 34.504), "A' leaves after first contact"),

@@ -509,6 +509,29 @@ def test_lifted_below_zero_the_part_settles_unless_three_tips_hold_it_short(engi
 
 
 @pytest.mark.parametrize("engine", ENGINES)
+def test_above_zero_the_jaws_must_be_strong_enough_to_lift_the_part(engine):
+    """tall_thin's design of the optimiser before the check (model window then [-5.035,
+    +7.14] mm): above 0 A leaves at B's first contact and B' catches the part.  From
+    +5.45 mm B' catches it past theta_d, and along path 2 the jaws would have to lift the
+    part 1 mm while closing 0.06 mm: at S = 10 part weights they cannot do that work
+    (offset_response.md item 5c), so the jaws stall on B, A', B' with P on the table and,
+    lifted, the part slides out without tip friction.  At +5 B' catches it at theta_d,
+    where closing 0.13 mm per mm of rise is enough: it rises into the pocket."""
+    p = load_problem("tall_thin")
+    d = Design.from_heights(p, 52.899, 5.345, 12.053, 44.791)
+    f = p.friction
+    m = offset_response(p, d, 5.0)
+    assert m.aligned, m
+    r = simulate(p, d, engine=engine, offset_mm=5.0, mu_s=0.5 * f.mu_s_max, mu_t=0.0)
+    assert r.success and len(r.lifted_contacts) == 4, r
+    m = offset_response(p, d, 6.0)
+    assert m.outcome == "too weak to lift it into the pocket", m
+    r = simulate(p, d, engine=engine, offset_mm=6.0, mu_s=0.5 * f.mu_s_max, mu_t=0.0)
+    assert r.outcome == "dropped" and set(r.contacts) == {"B", "A_prime", "B_prime"}, r
+    assert r.final_theta_deg == pytest.approx(m.final_theta_deg, abs=0.2)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 def test_lifted_from_a_catch_three_tips_can_hold_the_part_short(engine):
     """A tall_thin design of the sampler (k = 8) below 0: B' meets the part at theta_d, A'
     leaves and B catches it at B's first contact (12.64 deg at -1 mm, 13.27 at -2).
