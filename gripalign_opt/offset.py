@@ -360,7 +360,8 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
         cols_n.append(nrm[ci, :E])
         cols_t.append(sigma[:, None] * u[ci, :E])
         q_all.append(q[ci, :E])
-    t = com_position(problem, th[:E])[:, 0]
+    com = com_position(problem, th)                         # at a, then at b
+    t = com[:E, 0]
     rhs = np.stack([np.zeros_like(t), np.ones_like(t), t])  # minus the weight's wrench
     # kinematic failures, whatever the friction
     jump = np.abs(th[E:] - th[:E]) > _JUMP
@@ -370,8 +371,7 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
     # gives S (w_a - w_b) part-weight mm, and the COM rises by s_a - s_b (P's lift) plus
     # what the turn adds; short of that the squeeze cannot raise the part (tall_thin's
     # design (52.90, 5.34, 12.05, 44.79) on path 2 from +5.35 mm: the simulation stalls)
-    zc = com_position(problem, th)[:, 1]
-    rise = (s[:E] - s[E:]) + (zc[E:] - zc[:E])
+    rise = (s[:E] - s[E:]) + (com[E:, 1] - com[:E, 1])
     weak = problem.jaw_force_weights * (w[:E] - w[E:]) < rise - 1e-9
     zmin = V[:E, :, 1].min(axis=-1)
     flags = np.empty((mus.size, 4, E), dtype=bool)
