@@ -123,7 +123,7 @@ class Background:
     def __init__(self, fn: str, args: tuple, *, eager: bool):
         module, name = fn.rsplit(".", 1)
         self._fn: Callable[..., Any] = getattr(importlib.import_module(module), name)
-        self._name, self._args = fn, args
+        self._args = args
         self._stop = threading.Event()
         self._out: Any = None
         self._err: BaseException | None = None
@@ -132,7 +132,6 @@ class Background:
         self._helper: _Helper | None = None
         self.elapsed = 0.0
         self.where = "caller"
-        self._t0 = time.perf_counter()
         if not eager:
             return
         h = _take_helper()

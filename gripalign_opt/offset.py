@@ -251,7 +251,8 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
     Returns per row the index of the first point where the path fails at some ``mu_t``
     (``K`` if none) and why: the tip (0, 1, 2) whose normal force would have to be negative
     (it leaves), 3 if the part cannot go on (the jaws stall: a fold or break of the path,
-    the jaws having to open, a vertex under the table) or -1 if it reaches the pocket.  A
+    the jaws having to open, a vertex under the table, a lock), 4 if only the jaws'
+    strength stops it (:func:`_path_points`' work check) or -1 if it reaches the pocket.  A
     tip leaving before the path is blocked, at any ``mu_t``, wins; then the earliest.
     Only the tips in ``watch`` are checked for leaving.  ``forces``, if a list, receives
     the normal forces (3, M, K), in part weights, for each ``mu_t`` (for tests; NaN on
@@ -473,8 +474,7 @@ def _leave_codes(problem: Problem, fB: np.ndarray, leaves: np.ndarray, thF2: np.
     leaving turns it over ("A/A' leaves after first contact").  A catch holds only where
     the caught stall does: ``holds(c)`` gives :func:`_caught_holds` of the rows ``c``
     caught (the part squeezed up off the table there is no catch; lifted, it may be held
-    short of the pocket).  ``code``, ``final``: the
-    verdicts where no tip leaves."""
+    short of the pocket).  ``code``, ``final``: the verdicts where no tip leaves."""
     x_code = np.where(fB, _CODE["A leaves after first contact"],
                       _CODE["A' leaves after first contact"])
     d_code = np.where(fB, _CODE["A' leaves after first contact"],
@@ -510,9 +510,9 @@ def _caught_holds(problem: Problem, thF2: np.ndarray, delta: np.ndarray, H: np.n
     where P's force would be negative (the jaws squeeze the part up off the table:
     tall_thin's design (50.78, 8.04, 12.05, 36.63) from -3 mm, ejected in simulation
     without tip friction; a singular balance is no verdict), 3 where, lifted, it is held
-    short of the pocket along path 2 (D' and F2 on
-    one jaw, F on the other; ``drop(rows)`` gives :func:`_settle_points`' ``held``, ``w``
-    (n, K) and the mask ``ok`` of those rows' drop points, :func:`_settle_s`), else 0.
+    short of the pocket along path 2 (D' and F2 on one jaw, F on the other; ``drop(rows)``
+    gives :func:`_settle_points`' ``held``, ``w`` (n, K) and the mask ``ok`` of those
+    rows' drop points, :func:`_settle_s`), else 0.
     ``H`` (M, 4): the nominal heights of A, A', B, B'; F = B where ``fB``."""
     h0, right = _caught_tips(H, fB)
     lam, ok = _four_contact_forces(problem, thF2, delta, h0, right)
@@ -1366,14 +1366,23 @@ class _WindowEngine:
                 out[go] = np.where(lv > 0, 2.0 + lv, 0.0)
                 go = go[lv == 0]
             if go.size:
-                _, pj, ok = _settle_s(d[go])
-                m, k = np.nonzero(ok)
-                pts = self._spc[side].get(i[go][m], pj[m, k], self._drop_fn(side))
-                held, w = np.zeros(ok.shape, dtype=bool), np.full(ok.shape, np.nan)
-                held[m, k], w[m, k] = pts[:, 0] != 0, pts[:, 1]
-                out[go] = 2.0 * _settles(held, w, ok)
+                out[go] = 2.0 * _settles(*self._drop_rows(self._spc[side], i[go], d[go],
+                                                          self._drop_fn(side)))
             return out[:, None]
         return compute
+
+    @staticmethod
+    def _drop_rows(cache: _Cache, ids: np.ndarray, d: np.ndarray, fn
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The drop's points from stalls at offsets ``d`` < 0 (mm) of ``ids`` (:func:`_settle_s`),
+        their (held, jaw opening) from ``cache`` (computed by ``fn`` where missing): ``held``,
+        ``w`` and the mask ``ok`` (n, K), as :func:`_settles` takes them."""
+        _, pj, ok = _settle_s(d)
+        m, k = np.nonzero(ok)
+        pts = cache.get(ids[m], pj[m, k], fn)
+        held, w = np.zeros(ok.shape, dtype=bool), np.full(ok.shape, np.nan)
+        held[m, k], w[m, k] = pts[:, 0] != 0, pts[:, 1]
+        return held, w, ok
 
     def _caught(self, rows: np.ndarray, js: np.ndarray, fB: np.ndarray) -> np.ndarray:
         """:func:`_caught_holds` of designs ``rows`` at lattice offsets ``js`` (F = B
@@ -1413,12 +1422,7 @@ class _WindowEngine:
             th, H = self._caught_stall(side, i, np.rint(d / LATTICE_MM).astype(np.int64))
 
             def drop(go):
-                _, pj, ok = _settle_s(d[go])
-                m, k = np.nonzero(ok)
-                pts = self._c2p[side].get(i[go][m], pj[m, k], self._caught_drop_fn(side))
-                held, w = np.zeros(ok.shape, dtype=bool), np.full(ok.shape, np.nan)
-                held[m, k], w[m, k] = pts[:, 0] != 0, pts[:, 1]
-                return held, w, ok
+                return self._drop_rows(self._c2p[side], i[go], d[go], self._caught_drop_fn(side))
             fB = np.full(i.size, side == 0)
             return _caught_holds(self.problem, th, d, H, fB, drop)[:, None]
         return compute
@@ -1821,37 +1825,32 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
         th_b = _contact(problem, a([dX + sb]), a([dF + sb]), a([off]),
                         "right" if fB else "left", theta)[1]
         h0, right = a([[dA], [dAp], [dF]]), a([[True], [False], [fB]])
+
+        def drop(dJ: float, dT: float, off_T: float, side: str, tips: np.ndarray,
+                 sides: np.ndarray) -> tuple[np.ndarray, ...]:
+            # the drop's points: tip T's first contact with its jaw-mate J at each shift,
+            # the three tips ``tips`` (3, 1) on ``sides`` touching; as _settles takes them
+            s, _, ok = _settle_s(a([d]))
+            K = s.shape[1]
+            thT = _contact(problem, dJ + s[0], dT + s[0], np.full(K, off_T), side, theta)[1]
+            held, wo = _settle_points(problem, thT, s[0], np.repeat(tips, K, axis=1),
+                                      np.repeat(sides, K, axis=1))
+            return held[None], wo[None], ok
+
         if _squeezed(problem, a([th1]), th_b, a([d]), h0, right, fr[:, 1])[0]:
             code = a([_CODE["squeezed up off the table"]])
         elif (lv := _stall_leaves(problem, a([th1]), a([d]), h0, right))[0]:
+            # caught: the drop runs along path 2, F2 with D' on its jaw
             H = a([[dA, dAp, dB, dBp]])
-
-            def drop(go):
-                # path 2's points: F2's first contact with D' on its jaw, at each shift
-                s, _, ok = _settle_s(a([d]))
-                K = s.shape[1]
-                dD, dF2, off2 = (dAp, dBp, xApBp) if fB else (dA, dB, xAB)
-                th2 = _contact(problem, dD + s[0], dF2 + s[0], np.full(K, off2),
-                               "left" if fB else "right", theta)[1]
-                h0c, rc = _caught_tips(H, a([fB]))
-                held, wo = _settle_points(problem, th2, s[0], np.repeat(h0c, K, axis=1),
-                                          np.repeat(rc, K, axis=1))
-                return held[None], wo[None], ok
-
+            dD, dF2, off2 = (dAp, dBp, xApBp) if fB else (dA, dB, xAB)
+            path2 = (dD, dF2, off2, "left" if fB else "right", *_caught_tips(H, a([fB])))
             code, final = _leave_codes(
                 problem, a([fB]), lv, thBp if fB else thB, code, final,
                 lambda c: _caught_holds(problem, (thBp if fB else thB)[c], a([d])[c], H[c],
-                                        a([fB])[c], drop))
-        else:
-            # lifted: does the part slide into the pocket, or stay put?
-            s, _, ok = _settle_s(a([d]))
-            K = s.shape[1]
-            thF = _contact(problem, dX + s[0], dF + s[0], np.full(K, off),
-                           "right" if fB else "left", theta)[1]
-            held, wo = _settle_points(problem, thF, s[0], np.repeat(h0, K, axis=1),
-                                      np.repeat(right, K, axis=1))
-            if _settles(held[None], wo[None], ok)[0]:
-                code = a([_CODE["held short of the pocket when lifted"]])
+                                        a([fB])[c], lambda go: drop(*path2)))
+        elif _settles(*drop(dX, dF, off, "right" if fB else "left", h0, right))[0]:
+            # lifted along path 1, the part does not slide into the pocket
+            code = a([_CODE["held short of the pocket when lifted"]])
     if continuation and _continues(d, w, th1, int(code[0])):
         s, _, ok = _path_s(a([d]))
         sk = s[0]
