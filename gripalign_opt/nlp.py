@@ -277,18 +277,14 @@ class HeightsNLP:
 
         p, m = self.problem, self.margin
         J, R = COPIES.size, self.rows
-        opti = cs.Opti()
-        d = opti.variable(4)
-        s = opti.variable()
-        self._d, self._s = d, s
-        TA = opti.parameter(J * R)
-        TB = opti.parameter(J * R)
-        TC = opti.parameter(J * R)
-        PA, PB, PBp = (opti.parameter(9) for _ in range(3))
-        sigma = opti.parameter()
-        catch = opti.parameter()
-        x0 = opti.parameter(4)
-        s0 = opti.parameter()
+        K = self.th_c.size
+        nG = sum(1 for c in COPIES for g in range(self.th_F.size) if c == 0 or self.copy_F[g])
+        # the rows are built in SX (scalar graph, fast to build) and called once from the
+        # Opti's MX; the shapes of d, s and the branch-data parameters
+        shapes = [(4, 1), (1, 1), (J * R, 1), (J * R, 1), (J * R, 1), (9, 1), (9, 1), (9, 1),
+                  (4, 1), (1, 1), (nG, 1), (nG, 1), (2 * J, K), (J * K, 1), (1, 1), (1, 1)]
+        sx = [cs.SX.sym(f"a{i}", *sh) for i, sh in enumerate(shapes)]
+        d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, SE, sigma, catch = sx
         td = p.theta_d
         cvec = cs.DM(COPIES)
 
@@ -359,10 +355,17 @@ class HeightsNLP:
         nL = np.maximum((XL > -_BIG / 2).sum(1), 1)
         kn = VF[:, -1, 0] / VF[:, -1, 1]                  # e_n runs v_n -> P: x = kn h
 
+        def real(X0, K):
+            # absent edges add exp(-beta * 1e4) = 0 exactly: leave them out of the graph
+            keep = np.abs(X0) < _BIG / 2
+            return (X0[keep], K[keep]) if keep.any() else (X0[:1], K[:1])
+
         def smin(X0, K, h):   # <= min_i (X0_i + K_i h), error <= ln(m)/beta
+            X0, K = real(X0, K)
             return -_lse(-b * (cs.DM(X0) + cs.DM(K) * h)) / b
 
         def smax(X0, K, h):   # >= max
+            X0, K = real(X0, K)
             return _lse(b * (cs.DM(X0) + cs.DM(K) * h)) / b
 
         # a fixturing tip above the part cannot touch it (its gap is +inf), but the
@@ -371,11 +374,8 @@ class HeightsNLP:
         topF = VF[:, :, 1].max(axis=1)
         self._gap_rows = [(c, g) for c in COPIES for g in range(self.th_F.size)
                           if c == 0 or self.copy_F[g]]
-        nG = len(self._gap_rows)
-        SB, SBp = opti.parameter(nG), opti.parameter(nG)
-        SF = opti.parameter(2 * J, self.th_c.size)
-        K = self.th_c.size
-        SE = opti.parameter(J * K)
+        if len(self._gap_rows) != nG:
+            raise RuntimeError("gap rows miscounted")     # shapes above must match
         self._topF = topF
         gB_rows, gBp_rows = [], []
         for k, (c, g) in enumerate(self._gap_rows):
@@ -430,13 +430,17 @@ class HeightsNLP:
             above = SF[J + jc, K - 1]
             row = (1 - above) * (-m - gBp_hi) + above * (self._top_c[K - 1] - dBp - c * s - m)
             add(catch * row + (1 - catch), f"B' catches the part by theta_d + tol, copy {c:+.2f}")
-        # --- trust region around the branch point
-        n_model = len(names)
         self.row_names = tuple(names)
-        cons += [self.trust - d[0:2] + x0[0:2], self.trust + d[0:2] - x0[0:2],
-                 s0 + self.trust - s]
-        g = cs.vertcat(*cons)
-        opti.subject_to(g >= 0)
+        # the model's rows (without the trust region), >= 0 where the design is feasible
+        self._rows = cs.Function("rows", sx, [cs.vertcat(*cons)])
+        opti = cs.Opti()
+        d, s = opti.variable(4), opti.variable()
+        args = [d, s] + [opti.parameter(*sh) for sh in shapes[2:]]
+        x0, s0 = args[8], args[9]
+        opti.subject_to(self._rows(*args) >= 0)
+        # --- trust region around the branch point
+        opti.subject_to(cs.vertcat(self.trust - d[0:2] + x0[0:2], self.trust + d[0:2] - x0[0:2],
+                                   s0 + self.trust - s) >= 0)
         opti.minimize(-s)
         opts = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                 # heights to 1e-6 mm are far below what certify resolves; a looser
@@ -450,12 +454,9 @@ class HeightsNLP:
         opti.solver("ipopt", opts)
         self._opti = opti
         # one solver Function, expanded to SX once; the solves below only call it
-        args = [d, s, TA, TB, TC, PA, PB, PBp, x0, s0, SB, SBp, SF, SE, sigma, catch]
         self._fun = opti.to_function("robust_heights", args, [d, s])
         self._fun_args, self._fun_lb = (args, [d, s]), None
         self._opts = opts
-        # the model's rows (without the trust region), >= 0 where the design is feasible
-        self._rows = cs.Function("rows", args, [g[:n_model]]).expand()
         self._maps: dict[int, Any] = {}
 
     # ----------------------------------------------------------------- branch data

@@ -529,50 +529,72 @@ class _Ragged:
 
 def _envelope(c0: np.ndarray, c1: np.ndarray, h_max: float, *, upper: bool,
               skip: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Drop lines ``c0 + c1 h`` that are never the max (min) on [0, h_max].
+    """Drop lines ``c0 + c1 h`` (last axis) that are never the max (min) on [0, h_max].
 
-    A line that is extreme somewhere in a sample interval of width dh is within
-    (max slope - min slope) * dh of the extreme at the interval's end, so keeping every
-    line that comes that close at some sample keeps the envelope exact.  Done twice: a
-    coarse pass on all lines, a fine pass on the survivors.  ``skip`` (T, E) marks entries
-    whose lines are never used.
+    Identical lines are kept once.  Then, per row, a walk along the upper envelope: from
+    the top line at h = 0 to the line that overtakes it first (the steepest on ties),
+    until past ``h_max``; slopes rise strictly, so it ends.  The max minus one line is
+    piecewise linear with kinks only at the walk's breakpoints, so a line that is the max
+    somewhere is the max at a breakpoint or an end: every line within 1e-9 (relative) of
+    the max there is kept, which makes the walk's own round-off harmless.  ``skip`` (T, E)
+    marks entries whose lines are never used.  Returns the kept lines, padded to their
+    largest count per row.
+
+    Examples
+    --------
+    >>> c0, c1 = np.array([[0.0, 1.0, -5.0, -1.0]]), np.array([[1.0, 0.0, 2.0, 0.0]])
+    >>> k0, k1 = _envelope(c0, c1, 10.0, upper=True)   # line 3 is never the max
+    >>> sorted(zip(k0[0].tolist(), k1[0].tolist()))
+    [(-5.0, 2.0), (0.0, 1.0), (1.0, 0.0)]
     """
     sgn = 1.0 if upper else -1.0
-    a0, a1 = sgn * c0, sgn * c1                       # now always an upper envelope
-    keep = np.isfinite(a0)
+    shape = c0.shape
+    K = shape[-1]
+    ok = np.isfinite(c0)
     if skip is not None:
-        keep &= ~skip[..., None]
-    # identical lines (friction values that a bound does not depend on): keep one
-    z = np.where(keep, a0 + 1j * a1, np.inf)
-    order = np.argsort(z, axis=-1)
-    zs = np.take_along_axis(z, order, -1)
-    dup = np.zeros(zs.shape, dtype=bool)
-    dup[..., 1:] = np.isclose(zs[..., 1:].real, zs[..., :-1].real, rtol=1e-12, atol=1e-12) \
-        & np.isclose(zs[..., 1:].imag, zs[..., :-1].imag, rtol=1e-12, atol=1e-12)
-    first = np.ones(keep.shape, dtype=bool)
-    np.put_along_axis(first, order, ~dup, -1)
-    keep &= first
-    for n_s in (33, 257):
-        hs = np.linspace(0.0, h_max, n_s)
-        dh = hs[1] - hs[0]
-        K = max(1, int(keep.sum(axis=-1).max()))
-        order = np.argsort(~keep, axis=-1, kind="stable")[..., :K]
-        b0 = np.take_along_axis(np.where(keep, a0, -np.inf), order, -1)
-        b1 = np.take_along_axis(np.where(keep, a1, 0.0), order, -1)
-        fin = np.isfinite(b0)
-        new = np.zeros(b0.shape, dtype=bool)
-        T = b0.shape[0]
-        step = max(1, int(4_000_000 // max(1, b0[0].size * n_s)))
-        for t0 in range(0, T, step):
-            sl = slice(t0, t0 + step)
-            y = np.where(fin[sl, ..., None], b0[sl, ..., None] + b1[sl, ..., None] * hs, -np.inf)
-            top = y.max(axis=-2, keepdims=True)
-            s_hi = np.where(fin[sl], b1[sl], -np.inf).max(-1)
-            s_lo = np.where(fin[sl], b1[sl], np.inf).min(-1)
-            spread = np.where(np.isfinite(s_hi - s_lo), s_hi - s_lo, 0.0)[..., None, None]
-            new[sl] = np.any(y >= top - spread * dh - 1e-9, axis=-1) & fin[sl]
-        keep = np.zeros(keep.shape, dtype=bool)
-        np.put_along_axis(keep, order, new, -1)
+        ok &= ~skip[..., None]
+    ok = ok.reshape(-1, K)
+    A0 = np.where(ok, sgn * c0.reshape(-1, K), -np.inf)       # now always an upper envelope
+    A1 = np.where(ok, sgn * c1.reshape(-1, K), 0.0)
+    rows = np.flatnonzero(ok.any(axis=1))
+    keep = np.zeros(ok.shape, dtype=bool)
+    if rows.size:
+        # identical lines (friction values that a bound does not depend on): keep one
+        z = np.where(ok[rows], A0[rows] + 1j * A1[rows], np.inf)
+        order = np.argsort(z, axis=-1)
+        zs = np.take_along_axis(z, order, -1)
+        dup = np.zeros(zs.shape, dtype=bool)
+        dup[:, 1:] = (np.isclose(zs[:, 1:].real, zs[:, :-1].real, rtol=1e-12, atol=1e-12)
+                      & np.isclose(zs[:, 1:].imag, zs[:, :-1].imag, rtol=1e-12, atol=1e-12))
+        first = np.ones(zs.shape, dtype=bool)
+        np.put_along_axis(first, order, ~dup, -1)
+        ok[rows] &= first
+        A0[rows] = np.where(ok[rows], A0[rows], -np.inf)
+
+        def mark(r: np.ndarray, h: np.ndarray) -> np.ndarray:
+            y = A0[r] + A1[r] * h[:, None]
+            top = y.max(axis=1, keepdims=True)
+            near = (y >= top - 1e-9 * (1.0 + np.abs(top))) & ok[r]
+            keep[r] |= near
+            return near
+
+        mark(rows, np.full(rows.size, float(h_max)))
+        h = np.zeros(rows.size)
+        cur = np.argmax(np.where(mark(rows, h), A1[rows], -np.inf), axis=1)
+        while rows.size:
+            r0, r1 = A0[rows, cur][:, None], A1[rows, cur][:, None]
+            B0, B1 = A0[rows], A1[rows]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                hs = np.where((B1 > r1) & ok[rows], (r0 - B0) / (B1 - r1), np.inf)
+            hs = np.maximum(hs, h[:, None])
+            hn = hs.min(axis=1)
+            go = hn <= h_max
+            rows, h, hs, B1 = rows[go], hn[go], hs[go], B1[go]
+            if rows.size:
+                mark(rows, h)
+                tie = hs <= h[:, None] + 1e-12 * (1.0 + np.abs(h[:, None]))
+                cur = np.argmax(np.where(tie, B1, -np.inf), axis=1)
+    keep = keep.reshape(shape)
     K = max(1, int(keep.sum(axis=-1).max()))
     order = np.argsort(~keep, axis=-1, kind="stable")[..., :K]
     k0 = np.take_along_axis(np.where(keep, c0, -sgn * np.inf), order, -1)

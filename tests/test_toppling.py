@@ -266,3 +266,67 @@ def test_rolling_table_equals_direct_evaluation():
             assert np.array_equal(np.isfinite(a), np.isfinite(b))
             fin = np.isfinite(a)
             assert np.allclose(a[fin], b[fin], rtol=0, atol=1e-9)
+
+
+def _envelope_brute(a0: np.ndarray, a1: np.ndarray, H: float) -> np.ndarray:
+    """Lines (one row) that are the strict max on some open piece of [0, H]: the upper
+    envelope's breakpoints are among the pairwise crossings, so the max between two
+    consecutive candidate points is attained by the line that is max at their middle."""
+    fin = np.isfinite(a0)
+    idx = np.flatnonzero(fin)
+    pts = [0.0, H]
+    for i in idx:
+        for j in idx:
+            if a1[i] != a1[j]:
+                x = (a0[j] - a0[i]) / (a1[i] - a1[j])
+                if 0.0 < x < H:
+                    pts.append(x)
+    pts = np.unique(pts)
+    mids = 0.5 * (pts[1:] + pts[:-1])
+    y = np.where(fin[:, None], a0[:, None] + a1[:, None] * mids, -np.inf)
+    top = y.max(axis=0)
+    on = np.zeros(a0.size, dtype=bool)
+    for m in range(mids.size):
+        best = np.flatnonzero(y[:, m] >= top[m] - 1e-12)
+        # several equal lines: any one of them is the envelope there
+        if not any(on[best]):
+            on[best[0]] = True
+    return on
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_envelope_keeps_every_line_that_is_ever_the_max(seed):
+    """The envelope walk against all pairwise crossings (brute force): the max of the kept
+    lines equals the max of all lines everywhere, with few lines kept; ties through one
+    point, duplicates, near-parallel lines, absent lines and skipped rows included."""
+    from gripalign_opt.toppling import _envelope
+    rng = np.random.default_rng(seed)
+    T, E, K, H = 7, 3, 40, 25.0
+    c0 = rng.normal(0, 5, (T, E, K))
+    c1 = rng.normal(0, 1, (T, E, K))
+    c1[0, 0, :20] = rng.normal(0, 1, 20)
+    c0[0, 0, :20] = 3.0 - 4.0 * c1[0, 0, :20]          # 20 lines through (4, 3)
+    c0[1, 0, 5:15], c1[1, 0, 5:15] = c0[1, 0, 5], c1[1, 0, 5]   # duplicates
+    c1[2, 1] = 0.5 + 1e-13 * rng.normal(size=K)           # near-parallel
+    c0[3, 2, rng.random(K) < 0.5] = -np.inf               # absent
+    c0[4, 1] = -np.inf
+    skip = np.zeros((T, E), dtype=bool)
+    skip[5, 0] = True
+    for upper in (True, False):
+        sg = 1.0 if upper else -1.0
+        b0, b1 = sg * c0, c1 * sg
+        k0, k1 = _envelope(b0, c1 * sg, H, upper=upper, skip=skip)
+        hs = np.concatenate([np.linspace(0, H, 501), [4.0]])
+        for t in range(T):
+            for e in range(E):
+                kept = np.isfinite(k0[t, e])
+                if skip[t, e] or not np.isfinite(c0[t, e]).any():
+                    assert not kept.any()
+                    continue
+                full = (sg * (b0[t, e][:, None] + b1[t, e][:, None] * hs))
+                full = np.where(np.isfinite(b0[t, e])[:, None], full, -np.inf).max(axis=0)
+                got = (sg * (k0[t, e][kept][:, None] + k1[t, e][kept][:, None] * hs)).max(axis=0)
+                assert np.allclose(got, full, rtol=0, atol=1e-9)
+                need = _envelope_brute(c0[t, e], c1[t, e], H)
+                assert kept.sum() >= need.sum()
+                assert kept.sum() <= need.sum() + 3        # ties at a breakpoint only
