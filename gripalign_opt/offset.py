@@ -445,12 +445,33 @@ def _tip_wrench(v: np.ndarray, q: np.ndarray, right: np.ndarray) -> np.ndarray:
                      np.where(right, v[..., 0], 0.0)], axis=-1)
 
 
+def _det4(M: np.ndarray) -> np.ndarray:
+    """Determinants of a batch of 4x4 matrices (..., 4, 4) by the 2x2 minors of their
+    first two and last two rows (Laplace expansion): several times faster than
+    ``np.linalg.det``'s batched LU here, and only compared with a threshold.
+
+    Examples
+    --------
+    >>> M = np.array([[2.0, 0, 0, 1], [0, 3, 0, 0], [0, 0, 4, 0], [1, 0, 0, 5]])
+    >>> float(_det4(M))   # 3 * 4 * (2 * 5 - 1)
+    108.0
+    """
+    a, b = M[..., 0, :], M[..., 1, :]
+    c, d = M[..., 2, :], M[..., 3, :]
+
+    def m2(u, v, i, j):
+        return u[..., i] * v[..., j] - u[..., j] * v[..., i]
+    return (m2(a, b, 0, 1) * m2(c, d, 2, 3) - m2(a, b, 0, 2) * m2(c, d, 1, 3)
+            + m2(a, b, 0, 3) * m2(c, d, 1, 2) + m2(a, b, 1, 2) * m2(c, d, 0, 3)
+            - m2(a, b, 1, 3) * m2(c, d, 0, 2) + m2(a, b, 2, 3) * m2(c, d, 0, 1))
+
+
 def _regular_solve(M: np.ndarray, rhs: np.ndarray, cut: float
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Batched ``solve(M, rhs)`` (``M`` (..., n, n), overwritten) where ``|det M|`` exceeds
     ``cut`` times the product of its column norms; elsewhere ``ok`` is False and the
     solution is that of the identity."""
-    det = np.linalg.det(M)
+    det = _det4(M) if M.shape[-2:] == (4, 4) else np.linalg.det(M)
     ok = np.abs(det) > cut * np.prod(np.linalg.norm(M, axis=-2), axis=-1)
     M[~ok] = np.eye(M.shape[-1])
     return np.linalg.solve(M, rhs), ok
