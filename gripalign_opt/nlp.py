@@ -74,6 +74,11 @@ class NLPSolution:
     time_s: float
 
 
+#: An outer iteration that raises s by less than this (mm; the certificate's lattice step)
+#: ends the solve.
+STALL_MM = 0.005
+
+
 def _lines(V: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
     """Supporting lines ``x = X0 + k h`` of the visible (right) or invisible (left) edges.
 
@@ -755,8 +760,11 @@ class HeightsNLP:
             inside = (np.max(np.abs(xn[:2] - x[:2])) < self.trust - 1e-6
                       and sn < s + self.trust - 1e-6)
             # no gain in s: the optimum is degenerate in d (s is all that is maximised),
-            # and new rows at the moved heights would only move along it again
-            stalled = outer > 1 and sn <= s + 1e-6
+            # and new rows at the moved heights would only move along it again.  A gain
+            # under the certificate's lattice step counts as none: such branches crept
+            # 0.002-0.004 mm per outer iteration to the limit of 8 (many_vertices,
+            # near_theta_c), none of them near the best
+            stalled = outer > 1 and sn < s + STALL_MM
             prev = (rows, inside, sel)
             x, s = xn, sn
             if stalled:
