@@ -283,7 +283,9 @@ class HeightsNLP:
         p, m = self.problem, self.margin
         J, R = COPIES.size, self.rows
         K = self.th_c.size
-        nG = sum(1 for c in COPIES for g in range(self.th_F.size) if c == 0 or self.copy_F[g])
+        self._gap_rows = [(c, g) for c in COPIES for g in range(self.th_F.size)
+                          if c == 0 or self.copy_F[g]]
+        nG = len(self._gap_rows)
         # the rows are built in SX (scalar graph, fast to build) and called once from the
         # Opti's MX; the shapes of d, s and the branch-data parameters
         shapes = [(4, 1), (1, 1), (J * R, 1), (J * R, 1), (J * R, 1), (9, 1), (9, 1), (9, 1),
@@ -377,10 +379,6 @@ class HeightsNLP:
         # supporting lines would extrapolate a finite one: where the branch point has the
         # tip above the part (selector 1), the row asks it to stay above instead
         topF = VF[:, :, 1].max(axis=1)
-        self._gap_rows = [(c, g) for c in COPIES for g in range(self.th_F.size)
-                          if c == 0 or self.copy_F[g]]
-        if len(self._gap_rows) != nG:
-            raise RuntimeError("gap rows miscounted")     # shapes above must match
         self._topF = topF
         gB_rows, gBp_rows = [], []
         for k, (c, g) in enumerate(self._gap_rows):
