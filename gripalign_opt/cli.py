@@ -262,7 +262,8 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if args.target_mm is not None and not args.target_mm > 0:
         raise GripAlignError(f"--target-mm: must be > 0 (mm), got {args.target_mm}")
     problem = load_problem(args.part)
-    res = optimize_design(problem, target_mm=args.target_mm)
+    res = optimize_design(problem, target_mm=args.target_mm,
+                          progress=False if args.no_progress else None)
     sres = None
     if args.method == "both":
         sres = sample_designs(problem, args.k, progress=False if args.no_progress else None,

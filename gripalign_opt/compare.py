@@ -109,7 +109,7 @@ def compare(problem: Problem, ks: Sequence[int] = (5, 10, 20, 40), *,
             result.design is None or _task_key(result.design.problem) == _task_key(problem))):
         raise GripAlignError("result: expected an optimize_design result for this problem")
     t0 = time.perf_counter()
-    res = optimize_design(problem) if result is None else result
+    res = optimize_design(problem, progress=progress) if result is None else result
     t_opt = time.perf_counter() - t0 if result is None else res.stats.time_s
     rows = [_row("optimise", None, 1 if res.success else 0, res.design, t_opt)]
     for k in ks:

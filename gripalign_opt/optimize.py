@@ -619,8 +619,8 @@ def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) 
 def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
                     window_slack_mm: float = 0.005, max_refine: int = 2,
                     keep_candidates: bool = False, polish: bool = True,
-                    seed_k: int | None = SEED_K, target_mm: float | None = None
-                    ) -> OptimizeResult:
+                    seed_k: int | None = SEED_K, target_mm: float | None = None,
+                    progress: bool | None = None) -> OptimizeResult:
     """The robustness-maximising jaw design (widest certified offset window).
 
     Parameters
@@ -652,6 +652,9 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         reaches it, and windows are scanned no further while ranking candidates (the
         returned design is still certified in full, so its window can be wider).  None:
         as wide as the search finds.
+    progress : bool, optional
+        Show a progress bar (tqdm): a step per NLP solve, then the certificate, the polish
+        and the second start; default: when stderr is a terminal.
 
     Returns
     -------
@@ -685,18 +688,43 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         # it from now on; with one it may not be needed at all
         second = Background("gripalign_opt.optimize._second_start", (problem, seed_k, target),
                             eager=not math.isfinite(target))
+    from .sampler import _bar
+    bar = _bar(progress, total=4, desc="optimise", unit="step")
     try:
         return _optimize(problem, n_theta, margin_mm, window_slack_mm, max_refine,
-                         keep_candidates, polish, target, second, t_start)
+                         keep_candidates, polish, target, second, t_start, _Steps(bar))
     finally:
         if second is not None:
             second.cancel()     # a failure or an error: the thread stops at its next block
+        if bar is not None:
+            bar.close()
+
+
+class _Steps:
+    """The optimiser's progress bar (or none): NLP solves are counted as they run (their
+    number is known only at the end), each later phase is one step."""
+
+    def __init__(self, bar):
+        self.bar = bar
+
+    def stage(self, what: str, *, steps_left: int = 0) -> None:
+        if self.bar is not None:
+            self.bar.set_postfix_str(what, refresh=False)
+            # the remaining phases stay visible as steps still to do
+            self.bar.total = max(self.bar.total, self.bar.n + steps_left)
+            self.bar.refresh()
+
+    def step(self) -> None:
+        if self.bar is not None:
+            self.bar.total = max(self.bar.total, self.bar.n + 1)
+            self.bar.update(1)
 
 
 def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm: float,
               max_refine: int, keep_candidates: bool, polish: bool, target: float,
-              second: Background | None, t_start: float) -> OptimizeResult:
-    """:func:`optimize_design` past its checks; ``second``: the second start, if any."""
+              second: Background | None, t_start: float, steps: _Steps) -> OptimizeResult:
+    """:func:`optimize_design` past its checks; ``second``: the second start, if any;
+    ``steps``: the progress bar."""
     cap_rank = None if math.isinf(target) else target
     timers = {"build": 0.0, "nlp": 0.0, "lp": 0.0, "certify": 0.0}
     statuses: list[str] = []
@@ -781,6 +809,7 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
             # refine from the solutions that failed the judge, on the finer grid
             ready, deferred = [[(q.heights, b, 0.0)] for q, b in failed], []
         deferred.sort(key=lambda t: -t[0])
+        steps.stage("NLP", steps_left=len(ready) + 3)   # one solve per branch at least
         solved: dict[tuple[bytes, Branch], NLPSolution] = {}
         origin: dict[int, np.ndarray] = {}      # the start of each solution
 
@@ -790,6 +819,9 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
             if key in solved:   # two toppling pairs can give one start
                 return solved[key]
             n_starts += 1
+            steps.stage(f"NLP (A, B, B' on e{br.e_A + 1}, e{br.e_B + 1}, e{br.e_B_prime + 1})",
+                        steps_left=4)   # this solve and the three phases after the NLP
+            steps.step()
             t0 = time.perf_counter()
             sol = solved[key] = nlp.solve(x0, br)
             origin[id(sol)] = x0
@@ -860,6 +892,7 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
         else:
             loose = []
         judge = sols + loose if keep_candidates else sols[:3] + loose[:2]
+        steps.stage("certificate", steps_left=3)
         judged: list[tuple[Design, Certificate, NLPSolution, Branch]] = []
         for sol, br in judge:
             s_eff = max(sol.s - window_slack_mm, 0.0)
@@ -907,6 +940,8 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
         if best_start is not None:
             lim = nlp.binding(best_start[0], 0.0, best_start[1])[:2] or lim
         return fail("failed", why, n_starts, refine, limiting=lim)
+    steps.step()
+    steps.stage("polish", steps_left=2)
     t0 = time.perf_counter()
     hw0 = best[1].certificate.half_width_mm
     polished, rounds = (_polish(problem, best[1], target_mm=target) if polish and hw0 < target
@@ -951,6 +986,8 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
                 candidates.append(polished)
                 best = (best[0], polished, best[2], best[3])
     t_polish = time.perf_counter() - t0
+    steps.step()
+    steps.stage("second start", steps_left=1)
     t0 = time.perf_counter()
     start = "NLP"
     t_seed = t_wait = 0.0
@@ -980,6 +1017,7 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
         t_seed = second.elapsed + time.perf_counter() - t0
         if second.where == "caller":
             t_wait = 0.0    # run here: its time is all in t_seed
+    steps.step()
     st = OptimizeStats(time.perf_counter() - t_start, timers["build"], timers["nlp"],
                        timers["lp"], timers["certify"], n_starts, iters, outer,
                        tuple(statuses), lp_status, refine, nt, COPIES.size, mg,

@@ -426,3 +426,42 @@ def test_random_race_has_teeth():
     found = sum(sample_designs(random_problem(rng), 6, rank=False, progress=False).success
                 for _ in range(RACE_PARTS))
     assert found >= 20
+
+
+def test_progress_bar_counts_every_step_and_changes_nothing(capsys, monkeypatch):
+    """progress=True draws a bar on stderr (tqdm); a step per NLP solve and per phase
+    after it, ending full and closed; the result is the same as without it."""
+    import gripalign_opt.sampler as sampler
+    p = load_problem("fig11")
+    quiet = optimize_design(p, polish=False, seed_k=None, progress=False)
+    assert capsys.readouterr().err == ""
+    loud = optimize_design(p, polish=False, seed_k=None, progress=True)
+    err = capsys.readouterr().err
+    assert "optimise" in err and "NLP (A, B, B' on e" in err and "certificate" in err
+    assert loud.design.heights == quiet.design.heights
+    assert loud.design.certificate.offset_window_mm == quiet.design.certificate.offset_window_mm
+
+    class Bar:      # records what the optimiser tells its bar
+        def __init__(self, total, **kw):
+            self.total, self.n, self.stages, self.closed = total, 0, [], False
+
+        def update(self, k):
+            self.n += k
+
+        def set_postfix_str(self, s, refresh=True):
+            self.stages.append(s)
+
+        def refresh(self):
+            pass
+
+        def close(self):
+            self.closed = True
+    bars = []
+    monkeypatch.setattr(sampler, "_bar", lambda progress, total, **kw: bars.append(
+        Bar(total)) or bars[-1])
+    res = optimize_design(p, polish=False, seed_k=None, progress=True)
+    (bar,) = bars
+    assert bar.closed and bar.n == bar.total == res.stats.starts + 3
+    assert sum(s.startswith("NLP (") for s in bar.stages) == res.stats.starts
+    assert [s for s in bar.stages if not s.startswith("NLP")] == ["certificate", "polish",
+                                                                 "second start"]
