@@ -380,24 +380,44 @@ class HeightsNLP:
         # tip above the part (selector 1), the row asks it to stay above instead
         topF = VF[:, :, 1].max(axis=1)
         self._topF = topF
-        gB_rows, gBp_rows = [], []
+        # the rows of one angle (its copies) as one vector each: fewer SX calls, the same
+        # arithmetic per row; then reordered to the (copy, angle) order of _gap_rows
+        where: dict[int, list[int]] = {}
         for k, (c, g) in enumerate(self._gap_rows):
-            hA_, hB_ = dA + c * s, dB + c * s
-            hAp_, hBp_ = dAp + c * s, dBp + c * s
-            if c == 0:
-                # the certificate's slack is gap / remaining rotation (mm/deg): near theta_d
-                # ask m per degree, elsewhere m
-                need = m * min(1.0, math.degrees(td - self.th_F[g]))
-            else:
-                need = m + max(math.log(nR[g]), math.log(nL[g])) / b
-            gB = smin(XR[g], KR[g], hA_) + x_AB - smin(XR[g], KR[g], hB_)
-            gBp = smax(XL[g], KL[g], hBp_) - kn[g] * hAp_ - x_ApBp
-            gB_rows.append((1 - SB[k]) * (gB - need) + SB[k] * (hB_ - topF[g] - m))
-            gBp_rows.append((1 - SBp[k]) * (gBp - need) + SBp[k] * (hBp_ - topF[g] - m))
-        for who, rws in (("B", gB_rows), ("B'", gBp_rows)):
-            for (c, g), r in zip(self._gap_rows, rws):
-                what = "accessibility" if c == 0 else "no early contact"
-                add(r, f"{what} {who}, copy {c:+.2f}, theta {math.degrees(self.th_F[g]):.2f} deg")
+            where.setdefault(g, []).append(k)
+
+        def lse_rows(X0, K, h, sg):
+            # sg = -1: soft min over lines, per row of h (n x 1); +1: soft max
+            X0, K = real(X0, K)
+            n, L = h.numel(), X0.size
+            V = sg * b * (cs.repmat(cs.DM(X0).T, n, 1) + cs.mtimes(h, cs.DM(K).T))
+            top = V[:, 0]
+            for j in range(1, L):
+                top = cs.fmax(top, V[:, j])
+            return sg * (top + cs.log(cs.sum2(cs.exp(V - cs.repmat(top, 1, L))))) / b
+
+        parts_B, parts_Bp, order = [], [], []
+        for g, ks in where.items():
+            cv = cs.DM([self._gap_rows[k][0] for k in ks])
+            hA_, hB_ = dA + cv * s, dB + cv * s
+            hAp_, hBp_ = dAp + cv * s, dBp + cv * s
+            # the certificate's slack is gap / remaining rotation (mm/deg): near theta_d
+            # ask m per degree of the nominal rows, elsewhere m (plus the copies' soft-min
+            # error)
+            need = cs.DM([m * min(1.0, math.degrees(td - self.th_F[g])) if self._gap_rows[k][0] == 0
+                          else m + max(math.log(nR[g]), math.log(nL[g])) / b for k in ks])
+            gB = lse_rows(XR[g], KR[g], hA_, -1.0) + x_AB - lse_rows(XR[g], KR[g], hB_, -1.0)
+            gBp = lse_rows(XL[g], KL[g], hBp_, 1.0) - float(kn[g]) * hAp_ - x_ApBp
+            sb, sbp = SB[ks], SBp[ks]
+            parts_B.append((1 - sb) * (gB - need) + sb * (hB_ - float(topF[g]) - m))
+            parts_Bp.append((1 - sbp) * (gBp - need) + sbp * (hBp_ - float(topF[g]) - m))
+            order += ks
+        back = np.argsort(order)
+        labels = [f"{'accessibility' if c == 0 else 'no early contact'} {{}}, copy {c:+.2f}, "
+                  f"theta {math.degrees(self.th_F[g]):.2f} deg" for c, g in self._gap_rows]
+        for who, rws in (("B", parts_B), ("B'", parts_Bp)):
+            cons.append(cs.vertcat(*rws)[back.tolist()])
+            names.extend(lb.format(who) for lb in labels)
         # each shifted copy meets a fixturing tip at its contact angle th_c[k] (one-hot
         # selector SE, from the exact gaps at the branch point): there min(c_B, c_B') <= -m,
         # with upper bounds of both gaps

@@ -149,7 +149,7 @@ def alignability_map(problem: Problem, theta_d_deg: Sequence[float] | None = Non
         it = tqdm(angles, desc="alignability map", unit="angle")
     hw, why = [], []
     for a in it:
-        res = optimize_design(problem.with_theta_d(float(a)))
+        res = optimize_design(problem.with_theta_d(float(a)), progress=False)  # one bar
         hw.append(res.half_width_mm if res.success else 0.0)
         why.append(", ".join(res.limiting) if res.limiting else res.message)
     return AlignabilityMap(angles, np.array(hw), tuple(why), math.degrees(problem.theta_C), tl)
