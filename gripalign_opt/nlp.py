@@ -367,14 +367,6 @@ class HeightsNLP:
             keep = np.abs(X0) < _BIG / 2
             return (X0[keep], K[keep]) if keep.any() else (X0[:1], K[:1])
 
-        def smin(X0, K, h):   # <= min_i (X0_i + K_i h), error <= ln(m)/beta
-            X0, K = real(X0, K)
-            return -_lse(-b * (cs.DM(X0) + cs.DM(K) * h)) / b
-
-        def smax(X0, K, h):   # >= max
-            X0, K = real(X0, K)
-            return _lse(b * (cs.DM(X0) + cs.DM(K) * h)) / b
-
         # a fixturing tip above the part cannot touch it (its gap is +inf), but the
         # supporting lines would extrapolate a finite one: where the branch point has the
         # tip above the part (selector 1), the row asks it to stay above instead
@@ -386,8 +378,9 @@ class HeightsNLP:
         for k, (c, g) in enumerate(self._gap_rows):
             where.setdefault(g, []).append(k)
 
-        def lse_rows(X0, K, h, sg):
-            # sg = -1: soft min over lines, per row of h (n x 1); +1: soft max
+        def soft(X0, K, h, sg):
+            # per row of h (n x 1): sg = -1 soft min over the lines X0_i + K_i h (<= the
+            # min, error <= ln(m)/beta), +1 soft max (>= the max)
             X0, K = real(X0, K)
             n, L = h.numel(), X0.size
             V = sg * b * (cs.repmat(cs.DM(X0).T, n, 1) + cs.mtimes(h, cs.DM(K).T))
@@ -404,10 +397,11 @@ class HeightsNLP:
             # the certificate's slack is gap / remaining rotation (mm/deg): near theta_d
             # ask m per degree of the nominal rows, elsewhere m (plus the copies' soft-min
             # error)
-            need = cs.DM([m * min(1.0, math.degrees(td - self.th_F[g])) if self._gap_rows[k][0] == 0
-                          else m + max(math.log(nR[g]), math.log(nL[g])) / b for k in ks])
-            gB = lse_rows(XR[g], KR[g], hA_, -1.0) + x_AB - lse_rows(XR[g], KR[g], hB_, -1.0)
-            gBp = lse_rows(XL[g], KL[g], hBp_, 1.0) - float(kn[g]) * hAp_ - x_ApBp
+            err = max(math.log(nR[g]), math.log(nL[g])) / b
+            need = cs.DM([m * min(1.0, math.degrees(td - self.th_F[g]))
+                          if self._gap_rows[k][0] == 0 else m + err for k in ks])
+            gB = soft(XR[g], KR[g], hA_, -1.0) + x_AB - soft(XR[g], KR[g], hB_, -1.0)
+            gBp = soft(XL[g], KL[g], hBp_, 1.0) - float(kn[g]) * hAp_ - x_ApBp
             sb, sbp = SB[ks], SBp[ks]
             parts_B.append((1 - sb) * (gB - need) + sb * (hB_ - float(topF[g]) - m))
             parts_Bp.append((1 - sbp) * (gBp - need) + sbp * (hBp_ - float(topF[g]) - m))
@@ -435,9 +429,9 @@ class HeightsNLP:
             hAp_, hBp_ = dAp + c * s, dBp + c * s
             row = 0
             for k in range(K):
-                gB_hi = (smin(XRc[k], KRc[k], hA_) + errR[k] + x_AB
-                         - smin(XRc[k], KRc[k], hB_))
-                gBp_hi = smax(XLc[k], KLc[k], hBp_) - knc[k] * hAp_ - x_ApBp
+                gB_hi = (soft(XRc[k], KRc[k], hA_, -1.0) + errR[k] + x_AB
+                         - soft(XRc[k], KRc[k], hB_, -1.0))
+                gBp_hi = soft(XLc[k], KLc[k], hBp_, 1.0) - knc[k] * hAp_ - x_ApBp
                 if k == K - 1 and c > 0:
                     gBp_top[jc] = gBp_hi
                 # a tip above the part cannot be the one that stops it

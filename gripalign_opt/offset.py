@@ -468,10 +468,10 @@ def _det4(M: np.ndarray) -> np.ndarray:
 
 def _regular_solve(M: np.ndarray, rhs: np.ndarray, cut: float
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Batched ``solve(M, rhs)`` (``M`` (..., n, n), overwritten) where ``|det M|`` exceeds
+    """Batched ``solve(M, rhs)`` (``M`` (..., 4, 4), overwritten) where ``|det M|`` exceeds
     ``cut`` times the product of its column norms; elsewhere ``ok`` is False and the
     solution is that of the identity."""
-    det = _det4(M) if M.shape[-2:] == (4, 4) else np.linalg.det(M)
+    det = _det4(M)
     ok = np.abs(det) > cut * np.prod(np.linalg.norm(M, axis=-2), axis=-1)
     M[~ok] = np.eye(M.shape[-1])
     return np.linalg.solve(M, rhs), ok
