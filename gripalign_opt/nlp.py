@@ -116,28 +116,62 @@ def _det3(c1, c2, c3):
             + c3[0] * (c1[1] * c2[2] - c2[1] * c1[2]))
 
 
-def _lse(v):
-    """log(sum(exp(v))), shifted by the max so that it never overflows; the shift cancels
-    in value and gradient, and unlike casadi.logsumexp it expands to SX."""
+def _lse(V):
+    """log(sum(exp(.))) of each row of V (n x L, SX), shifted by the row's max so that it
+    never overflows; the shift cancels in value and gradient, and unlike casadi.logsumexp
+    it expands to SX."""
     import casadi as cs
-    top = cs.mmax(v)
-    return top + cs.log(cs.sum1(cs.exp(v - top)))
+    L = V.size2()
+    top = V[:, 0]
+    for j in range(1, L):
+        top = cs.fmax(top, V[:, j])
+    return top + cs.log(cs.sum2(cs.exp(V - cs.repmat(top, 1, L))))
 
 
 def _binding(c0: np.ndarray, c1: np.ndarray, width: float) -> np.ndarray:
     """Mask of the lines ``c0 + c1 u`` (last axis) that are the maximum for some u in
     [0, width]: the upper envelope, by the convex-hull sweep over slopes (exact up to
-    1e-12 in the breakpoints).  Non-finite ``c0`` marks an absent line."""
+    1e-12 in the breakpoints).  Non-finite ``c0`` marks an absent line.
+
+    Examples
+    --------
+    >>> _binding(np.array([[0.0, 1.0, -5.0]]), np.array([[1.0, 0.0, 0.0]]), 2.0).tolist()
+    [[True, True, False]]
+    """
     c0 = np.asarray(c0, dtype=float)
     c1 = np.asarray(c1, dtype=float)
     out = np.zeros(c0.shape, dtype=bool)
-    flat0 = c0.reshape(-1, c0.shape[-1])
-    flat1 = c1.reshape(-1, c1.shape[-1])
-    res = out.reshape(-1, c0.shape[-1])
-    for r in range(flat0.shape[0]):
-        idx = np.flatnonzero(np.isfinite(flat0[r]))
-        if idx.size == 0:
-            continue
+    K = c0.shape[-1]
+    flat0 = c0.reshape(-1, K)
+    flat1 = c1.reshape(-1, K)
+    res = out.reshape(-1, K)
+    fin = np.isfinite(flat0)
+    cnt = fin.sum(axis=1)
+    # most rows hold one or two lines (fig11: at most two): those without the sweep, by
+    # the same arithmetic
+    one = np.flatnonzero(cnt == 1)
+    res[one] = fin[one]
+    two = np.flatnonzero(cnt == 2)
+    if two.size:
+        pos = np.nonzero(fin[two])[1].reshape(-1, 2)             # the two lines, in order
+        r2 = two[:, None]
+        a0, a1 = flat0[r2, pos], flat1[r2, pos]
+        # lexsort((-a0, a1)): by slope, then highest first, then by position
+        swap = (a1[:, 1] < a1[:, 0]) | ((a1[:, 1] == a1[:, 0]) & (a0[:, 1] > a0[:, 0]))
+        lo_i = np.where(swap, 1, 0)
+        hi_i = 1 - lo_i
+        rr = np.arange(two.size)
+        f0, f1 = a0[rr, lo_i], a1[rr, lo_i]
+        g0, g1 = a0[rr, hi_i], a1[rr, hi_i]
+        par = f1 == g1                                           # equal slopes: the first
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs = (f0 - g0) / (g1 - f1)
+        keep_lo = par | (xs >= -1e-12)
+        keep_hi = ~par & (xs <= width + 1e-12)
+        res[two, pos[rr, lo_i]] = keep_lo
+        res[two, pos[rr, hi_i]] = keep_hi
+    for r in np.flatnonzero(cnt > 2):
+        idx = np.flatnonzero(fin[r])
         a0, a1 = flat0[r, idx], flat1[r, idx]
         # the lines at both ends of the interval are on the envelope; between them, the
         # hull of the lines sorted by slope (equal slopes: the highest only)
@@ -166,6 +200,13 @@ def _binding(c0: np.ndarray, c1: np.ndarray, width: float) -> np.ndarray:
             hi = np.concatenate([xs, [np.inf]])
             h = h[(hi >= -1e-12) & (lo <= width + 1e-12)]
         res[r, idx[h]] = True
+    return out
+
+
+def _rows3(ta: float, tb: np.ndarray, tc: np.ndarray) -> np.ndarray:
+    """Rows ``(ta, tb_i, tc_i)`` of ``ta h + tb h' + tc >= 0``, one per line."""
+    out = np.empty((tb.size, 3))
+    out[:, 0], out[:, 1], out[:, 2] = ta, tb, tc
     return out
 
 
@@ -247,6 +288,8 @@ class HeightsNLP:
         self.push = self._pushing_interval()
         self.rows = int(rows)
         self._memo: dict = {}
+        self._chains: dict[int, tuple] = {}       # per grid angle (:meth:`_chain`)
+        self._gathers: dict[bool, tuple] = {}     # per side of the table (:meth:`_gather`)
         self._build()
 
     # ----------------------------------------------------------------- constants
@@ -382,12 +425,8 @@ class HeightsNLP:
             # per row of h (n x 1): sg = -1 soft min over the lines X0_i + K_i h (<= the
             # min, error <= ln(m)/beta), +1 soft max (>= the max)
             X0, K = real(X0, K)
-            n, L = h.numel(), X0.size
-            V = sg * b * (cs.repmat(cs.DM(X0).T, n, 1) + cs.mtimes(h, cs.DM(K).T))
-            top = V[:, 0]
-            for j in range(1, L):
-                top = cs.fmax(top, V[:, j])
-            return sg * (top + cs.log(cs.sum2(cs.exp(V - cs.repmat(top, 1, L))))) / b
+            V = sg * b * (cs.repmat(cs.DM(X0).T, h.numel(), 1) + cs.mtimes(h, cs.DM(K).T))
+            return sg * _lse(V) / b
 
         parts_B, parts_Bp, order = [], [], []
         for g, ks in where.items():
@@ -421,23 +460,26 @@ class HeightsNLP:
         knc = Vc[:, -1, 0] / Vc[:, -1, 1]
         errR = np.log(np.maximum((XRc < _BIG / 2).sum(1), 1)) / b
         self._top_c = Vc[:, :, 1].max(axis=1)
-        gBp_top: dict[int, Any] = {}      # B' gap bound at theta_top per raised copy
-        for jc, c in enumerate(COPIES):
-            if c == 0:
-                continue    # the nominal design meets both tips at theta_d by construction
-            hA_, hB_ = dA + c * s, dB + c * s
-            hAp_, hBp_ = dAp + c * s, dBp + c * s
-            row = 0
-            for k in range(K):
-                gB_hi = (soft(XRc[k], KRc[k], hA_, -1.0) + errR[k] + x_AB
-                         - soft(XRc[k], KRc[k], hB_, -1.0))
-                gBp_hi = soft(XLc[k], KLc[k], hBp_, 1.0) - knc[k] * hAp_ - x_ApBp
-                if k == K - 1 and c > 0:
-                    gBp_top[jc] = gBp_hi
-                # a tip above the part cannot be the one that stops it
-                both = cs.vertcat(gB_hi + 1e3 * SF[jc, k], gBp_hi + 1e3 * SF[J + jc, k])
-                row = row + SE[jc * K + k] * (-m + _lse(-b * both) / b - math.log(2) / b)
-            add(row, f"fixturing contact within the tolerance, copy {c:+.2f}")
+        # the copies' rows as one vector per angle, as for the gaps
+        nz = [jc for jc, c in enumerate(COPIES) if c != 0]   # the nominal design meets both
+        cv = cs.DM(COPIES[nz])                                 # tips at theta_d by construction
+        hA_, hB_ = dA + cv * s, dB + cv * s
+        hAp_, hBp_ = dAp + cv * s, dBp + cv * s
+        nzp = [J + jc for jc in nz]
+        row = 0
+        for k in range(K):
+            gB_hi = (soft(XRc[k], KRc[k], hA_, -1.0) + errR[k] + x_AB
+                     - soft(XRc[k], KRc[k], hB_, -1.0))
+            gBp_hi = soft(XLc[k], KLc[k], hBp_, 1.0) - knc[k] * hAp_ - x_ApBp
+            # a tip above the part cannot be the one that stops it
+            both = cs.horzcat(gB_hi + 1e3 * SF[nz, k], gBp_hi + 1e3 * SF[nzp, k])
+            sel = SE[[jc * K + k for jc in nz]]
+            row = row + sel * (-m + _lse(-b * both) / b - math.log(2) / b)
+        cons.append(row)
+        names.extend(f"fixturing contact within the tolerance, copy {COPIES[jc]:+.2f}"
+                     for jc in nz)
+        # B' gap bound at theta_top per raised copy
+        gBp_top = {jc: gBp_hi[i] for i, jc in enumerate(nz) if COPIES[jc] > 0}
         # raised copies: where A leaves as B touches, only B' can catch the part, and the
         # certificate counts it caught only if B' meets it (P on the table) by theta_top
         # (formulations/offset_response.md, 5d); asked of every raised copy, because which
@@ -497,71 +539,68 @@ class HeightsNLP:
         hit = self._memo.get(key)
         if hit is not None:
             return hit
-        per_copy: list[list[tuple[float, float, float]]] = [[] for _ in range(J)]
+        blocks: list[list[Any]] = [[] for _ in range(J)]
         need = 0
         L = self._lines_in(hp_lo, hp_hi)
+        g_last = self.g_c[np.asarray(late, dtype=int)]
+        near = max(2 * m, 0.1)   # mm; crossing a vertex is no failure
+        fail = np.array([[0.0, 0.0, -1.0]])                     # an infeasible row: 0 >= 1
         for g in range(G):
-            V = self.VT[g]
-            zlo, zhi = V[:, 1], np.roll(V[:, 1], -1)
-            vis = np.flatnonzero(zhi - zlo > 1e-12)
-            vis = vis[np.argsort(zlo[vis])]                     # the right chain, bottom up
-            for j in range(J):
-                if g > self.g_c[late[j]]:
-                    continue
-                lines = [L[g, e, False] for e in vis]
-                lo_v = np.array([-np.inf if L is None else
-                                 (np.max(L[0] + L[1] * hp[j]) if L[0].size else -np.inf)
-                                 for L in lines])
-                bad = np.array([L is None for L in lines])
-                lo_v[bad] = np.inf
-                # which edge holds h (or the nearest)
-                k = int(np.searchsorted(zhi[vis], h[j]))
-                k = min(max(k, 0), vis.size - 1)
+            act = np.flatnonzero(g <= g_last)
+            if not act.size:
+                continue
+            vis, zl, zh, zh_v, v_top = self._chain(g)
+            nv = vis.size
+            lines = [L[g, e, False] for e in vis]
+            # the lowest feasible h on each edge, for every copy's h' at once (nv, J)
+            lo_v = np.empty((nv, J))
+            for q, Lq in enumerate(lines):
+                if Lq is None:
+                    lo_v[q] = np.inf
+                elif not Lq[0].size:
+                    lo_v[q] = -np.inf
+                else:
+                    lo_v[q] = np.max(Lq[0][:, None] + Lq[1][:, None] * hp[None, :], axis=0)
+            feas_all = lo_v < zh_v[:, None]
+            k_all = np.searchsorted(zh_v, h)                    # which edge holds h
+            # each edge's rows as blocks: on it, the whole edge feasible, below its bound
+            on_e = [fail if Lq is None else _rows3(1.0, -Lq[1], -Lq[0] - m)
+                    for Lq in lines]                            # h >= c0 + c1 h' + m
+            whole = [fail if Lq is None else _rows3(0.0, -Lq[1], zl[q] - Lq[0] - m)
+                     for q, Lq in enumerate(lines)]
+            below = []
+            for e in vis:
+                Hq = L[g, e, True]
+                below.append(None if Hq is None else _rows3(-1.0, Hq[1], Hq[0] - m))
+            for j in act.tolist():
+                lv = lo_v[:, j].tolist()
+                k = min(max(int(k_all[j]), 0), nv - 1)
                 # components: edge q is entered from below iff lo_q <= zlo_q
-                feas = lo_v < zhi[vis]
-                if not feas[k]:
-                    cand = np.flatnonzero(feas)
+                if not feas_all[k, j]:
+                    cand = np.flatnonzero(feas_all[:, j])
                     if cand.size:
                         k = int(cand[np.argmin(np.abs(cand - k))])
                 b = k
+                hj = float(h[j])
                 # extend the branch across a vertex only where the iterate sits on it: an
                 # extension adds rows on d_A' (the next edge must be feasible from its
                 # bottom), which should not bind while h is free inside one edge
-                near = max(2 * m, 0.1)   # mm; crossing a vertex is no failure
-                while (b > 0 and lo_v[b] <= zlo[vis[b]] and lo_v[b - 1] < zhi[vis[b - 1]]
-                       and h[j] <= zlo[vis[b]] + near):
+                while b > 0 and lv[b] <= zl[b] and lv[b - 1] < zh[b - 1] and hj <= zl[b] + near:
                     b -= 1
                 t = k
-                while (t + 1 < vis.size and lo_v[t + 1] <= zlo[vis[t + 1]]
-                       and h[j] >= zhi[vis[t]] - near):
+                while t + 1 < nv and lv[t + 1] <= zl[t + 1] and hj >= zh[t] - near:
                     t += 1
-                rows = []
-                Lb = lines[b]
-                if Lb is None:
-                    rows.append((0.0, 0.0, -1.0))
-                else:
-                    for c0, c1 in zip(*Lb):
-                        rows.append((1.0, -c1, -c0 - m))        # h >= c0 + c1 h' + m
-                rows.append((1.0, 0.0, -zlo[vis[b]] - m))       # on the part at the bottom
-                for q in range(b + 1, t + 1):
-                    Lq = lines[q]
-                    if Lq is None:
-                        rows.append((0.0, 0.0, -1.0))
-                        continue
-                    for c0, c1 in zip(*Lq):                     # whole edge q feasible
-                        rows.append((0.0, -c1, zlo[vis[q]] - c0 - m))
-                top = zhi[vis[t]]
-                if t == vis.size - 1:
-                    top = min(top, float(V[:, 1].max()))
-                rows.append((-1.0, 0.0, top - m))               # (16) / top of the component
-                for q in range(b, t + 1):
-                    Hq = L[g, vis[q], True]
-                    if Hq is not None:
-                        for c0, c1 in zip(*Hq):                 # below the upper bound
-                            rows.append((-1.0, c1, c0 - m))
-                per_copy[j].extend(rows)
+                top = zh[t] if t < nv - 1 else min(zh[t], v_top)
+                blk = blocks[j]
+                blk.append(on_e[b])
+                blk.append([[1.0, 0.0, -zl[b] - m]])            # on the part at the bottom
+                blk.extend(whole[b + 1:t + 1])
+                blk.append([[-1.0, 0.0, top - m]])              # (16) / top of the component
+                blk.extend(x for x in below[b:t + 1] if x is not None)
         for j in range(J):
-            rows = _prune(np.array(per_copy[j]), hp_lo, hp_hi)
+            rows = (np.concatenate([np.asarray(x, dtype=float).reshape(-1, 3)
+                                    for x in blocks[j]]) if blocks[j] else np.zeros((0, 3)))
+            rows = _prune(rows, hp_lo, hp_hi)
             need = max(need, len(rows))
             if len(rows) <= R:
                 out[:, j, :len(rows)] = rows.T
@@ -578,44 +617,68 @@ class HeightsNLP:
         tab, G, E = self.table, self.th_T.size, self.problem.n
         out: dict[tuple[int, int, bool], Any] = {}
         for upper, rag in ((False, tab.lo), (True, tab.hi)):
-            K = max(1, int(rag.count.max()))
-            c0 = np.full((G, E, K), -np.inf)
-            c1 = np.zeros((G, E, K))
+            sg = -1.0 if upper else 1.0
+            src, has = self._gather(upper)
+            c0 = np.full(has.shape, -np.inf)
+            c1 = np.zeros(has.shape)
+            s = src[has]
+            c0[has] = sg * (rag.c0[s] + rag.c1[s] * a)
+            c1[has] = sg * rag.c1[s]
+            sel = _binding(c0, c1, max(b - a, 1e-9))
+            keep = sel & np.isfinite(c0)
+            Q1 = sg * c1
+            with np.errstate(invalid="ignore"):
+                A0 = sg * c0 - Q1 * a
+            bad = tab.bad[np.where(tab.direct, 0, tab.idx)]      # (G, E); direct rows unused
             for g in range(G):
                 if tab.direct[g]:
                     continue
-                jj = tab.idx[g]
                 for e in range(E):
-                    r = jj * rag.E + e
-                    n = rag.count[r]
-                    sl = slice(rag.start[r], rag.start[r] + n)
-                    sg = -1.0 if upper else 1.0
-                    c0[g, e, :n] = sg * (rag.c0[sl] + rag.c1[sl] * a)
-                    c1[g, e, :n] = sg * rag.c1[sl]
-            sel = _binding(c0, c1, max(b - a, 1e-9))
-            k0, k1 = np.where(sel, c0, -np.inf), c1
-            sg = -1.0 if upper else 1.0
-            for g in range(G):
-                for e in range(E):
-                    if tab.direct[g]:
-                        # the sign pattern changes with d_A': the chord of the convex max
-                        # over [a, b] bounds it from above there
-                        rb = rolling_bounds(self.problem, self.th_T[[g, g]], np.array([a, b]),
-                                            self.fr, edge=np.array([e, e]))
-                        v = rb.hi[:, 0] if upper else rb.lo[:, 0]
-                        if not np.all(np.isfinite(v)):
-                            out[g, e, upper] = (np.zeros(0), np.zeros(0)) if upper else None
-                            continue
-                        sl_ = (v[1] - v[0]) / (b - a) if b > a else 0.0
-                        out[g, e, upper] = (np.array([v[0] - sl_ * a]), np.array([sl_]))
-                        continue
-                    if not upper and tab.bad[tab.idx[g], e]:
+                    if not upper and bad[g, e]:
                         out[g, e, upper] = None
                         continue
-                    keep = np.isfinite(k0[g, e])
-                    q1 = sg * k1[g, e][keep]
-                    out[g, e, upper] = (sg * k0[g, e][keep] - q1 * a, q1)
+                    kk = keep[g, e]
+                    out[g, e, upper] = (A0[g, e][kk], Q1[g, e][kk])
+        for g in np.flatnonzero(tab.direct).tolist():
+            for e in range(E):
+                # the sign pattern changes with d_A': the chord of the convex max over
+                # [a, b] bounds it from above there
+                rb = rolling_bounds(self.problem, self.th_T[[g, g]], np.array([a, b]),
+                                    self.fr, edge=np.array([e, e]))
+                for upper, v in ((False, rb.lo[:, 0]), (True, rb.hi[:, 0])):
+                    if not np.all(np.isfinite(v)):
+                        out[g, e, upper] = (np.zeros(0), np.zeros(0)) if upper else None
+                        continue
+                    sl_ = (v[1] - v[0]) / (b - a) if b > a else 0.0
+                    out[g, e, upper] = (np.array([v[0] - sl_ * a]), np.array([sl_]))
         return out
+
+    def _chain(self, g: int) -> tuple[np.ndarray, list, list, np.ndarray, float]:
+        """The right chain at grid angle ``g``, bottom up: its edges, their lower and upper
+        heights (lists and the upper ones as an array, mm) and the part's top (mm)."""
+        ch = self._chains.get(g)
+        if ch is None:
+            V = self.VT[g]
+            zlo, zhi = V[:, 1], np.roll(V[:, 1], -1)
+            vis = np.flatnonzero(zhi - zlo > 1e-12)
+            vis = vis[np.argsort(zlo[vis])]
+            ch = self._chains[g] = (vis, zlo[vis].tolist(), zhi[vis].tolist(), zhi[vis],
+                                    float(V[:, 1].max()))
+        return ch
+
+    def _gather(self, upper: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Where the table's lines of each (angle, edge) sit in its flat store: indices
+        (G, E, K) and the mask of the real ones (none on directly evaluated angles)."""
+        cache = self._gathers
+        if upper not in cache:
+            tab, E = self.table, self.problem.n
+            rag = tab.hi if upper else tab.lo
+            K = max(1, int(rag.count.max()))
+            r = np.where(tab.direct, 0, tab.idx)[:, None] * rag.E + np.arange(E)[None, :]
+            n = np.where(tab.direct[:, None], 0, rag.count[r])
+            has = np.arange(K)[None, None, :] < n[..., None]
+            cache[upper] = (np.where(has, rag.start[r][..., None] + np.arange(K), 0), has)
+        return cache[upper]
 
     def _lbfgs(self):
         """The same solver with a limited-memory Hessian, built on first use."""

@@ -41,7 +41,7 @@ def test_soft_chord_end_bounds_the_exact_one(fig11):
     X0, K = _lines(V, "right")
     h = cs.MX.sym("h")
     for g, t in enumerate(th):
-        f = cs.Function("f", [h], [-_lse(-beta * (cs.DM(X0[g]) + cs.DM(K[g]) * h)) / beta])
+        f = cs.Function("f", [h], [-_lse(-beta * (cs.DM(X0[g]).T + cs.DM(K[g]).T * h)) / beta])
         m = int((X0[g] < 1e3).sum())
         for hh in np.linspace(1.0, V[g, :, 1].max() - 1.0, 25):
             exact = float(chord(fig11, t, hh).x_right[0])
