@@ -43,6 +43,7 @@ from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
 from .offset import (_COARSE, LATTICE_MM, _Stopped, _default_reach_mm, _engine,
                      _engine_arrays, theta_grid)
 from ._worker import Background
+from ._progress import progress_bar
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -688,8 +689,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         # it from now on; with one it may not be needed at all
         second = Background("gripalign_opt.optimize._second_start", (problem, seed_k, target),
                             eager=not math.isfinite(target))
-    from .sampler import _bar
-    bar = _bar(progress, total=4, desc="optimise", unit="step")
+    bar = progress_bar(progress, total=4, desc="optimise", unit="step")
     try:
         return _optimize(problem, n_theta, margin_mm, window_slack_mm, max_refine,
                          keep_candidates, polish, target, second, t_start, _Steps(bar))

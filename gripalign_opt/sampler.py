@@ -29,6 +29,7 @@ from .certificate import (DEFAULT_RESOLUTION_DEG, _access_conditions,
                           _closure_columns, _grasp_arrays, _heights_offsets, _judge,
                           _lift_columns, _pair_conditions, _PAIR_CONDITIONS, _Verdicts,
                           _wrench_columns)
+from ._progress import progress_bar
 from ._threads import default_workers, thread_map
 from .closure import LIFT_TOL
 from .offset import LATTICE_MM, theta_grid
@@ -576,7 +577,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     pts = sample_points(problem, k)
     theta = theta_grid(problem.theta_d, resolution_deg)
     fr = problem.friction.grid()
-    bar = _bar(progress, total=3 if implementation == "fast" else len(pts["A_prime"]),
+    bar = progress_bar(progress, total=3 if implementation == "fast" else len(pts["A_prime"]),
                desc=f"sampling k={k}")
     interrupted = False
     try:
@@ -596,7 +597,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     method = f"sample k={k}"
     verdicts: list[_Verdicts] = []
     # units: one per design certified, two per design ranked (its window's scan and ends)
-    bar = _bar(progress and sols.shape[0] > 200 if progress is not None else None,
+    bar = progress_bar(progress and sols.shape[0] > 200 if progress is not None else None,
                total=sols.shape[0] * (3 if rank else 1),
                desc=f"certifying{' and ranking' if rank else ''} {sols.shape[0]} solutions",
                unit="design")
@@ -648,15 +649,3 @@ def _no_solution_message(stage: str | None, s: SamplerStats) -> str:
                         "that holds the lifted part at the jaw force",
     }
     return "no solution: " + why.get(stage, "no candidate survived")
-
-
-def _bar(progress: bool | None, total: int, desc: str, unit: str = "stage"):
-    import sys
-
-    if progress is None:
-        progress = sys.stderr.isatty()
-    if not progress:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit=unit, leave=False)

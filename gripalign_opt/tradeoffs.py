@@ -17,6 +17,7 @@ from .design import Design
 from .errors import GripAlignError
 from .optimize import OptimizeResult, _lp_design_at, _nlp_for, optimize_design
 from .problem import Problem
+from ._progress import progress_bar
 
 __all__ = ["ParetoFront", "pareto_front", "AlignabilityMap", "alignability_map"]
 
@@ -130,8 +131,6 @@ def alignability_map(problem: Problem, theta_d_deg: Sequence[float] | None = Non
     -------
     AlignabilityMap
     """
-    import sys
-
     tl = math.degrees(problem.theta_l)
     if theta_d_deg is None:
         if not (isinstance(n, int) and n >= 1):
@@ -142,14 +141,16 @@ def alignability_map(problem: Problem, theta_d_deg: Sequence[float] | None = Non
         bad = angles[~((angles > 0) & (angles < tl))]
         if bad.size:
             raise GripAlignError(f"theta_d_deg: {bad[0]:g} is not in (0, theta_l = {tl:.2f}) deg")
-    show = sys.stderr.isatty() if progress is None else progress
-    it = angles
-    if show:
-        from tqdm import tqdm
-        it = tqdm(angles, desc="alignability map", unit="angle")
+    bar = progress_bar(progress, angles.size, "alignability map", unit="angle")
     hw, why = [], []
-    for a in it:
-        res = optimize_design(problem.with_theta_d(float(a)), progress=False)  # one bar
-        hw.append(res.half_width_mm if res.success else 0.0)
-        why.append(", ".join(res.limiting) if res.limiting else res.message)
+    try:
+        for a in angles:
+            res = optimize_design(problem.with_theta_d(float(a)), progress=False)  # one bar
+            hw.append(res.half_width_mm if res.success else 0.0)
+            why.append(", ".join(res.limiting) if res.limiting else res.message)
+            if bar is not None:
+                bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
     return AlignabilityMap(angles, np.array(hw), tuple(why), math.degrees(problem.theta_C), tl)

@@ -431,7 +431,7 @@ def test_random_race_has_teeth():
 def test_progress_bar_counts_every_step_and_changes_nothing(capsys, monkeypatch):
     """progress=True draws a bar on stderr (tqdm); a step per NLP solve and per phase
     after it, ending full and closed; the result is the same as without it."""
-    import gripalign_opt.sampler as sampler
+    import gripalign_opt.optimize as optimize
     p = load_problem("fig11")
     quiet = optimize_design(p, polish=False, seed_k=None, progress=False)
     assert capsys.readouterr().err == ""
@@ -457,7 +457,7 @@ def test_progress_bar_counts_every_step_and_changes_nothing(capsys, monkeypatch)
         def close(self):
             self.closed = True
     bars = []
-    monkeypatch.setattr(sampler, "_bar", lambda progress, total, **kw: bars.append(
+    monkeypatch.setattr(optimize, "progress_bar", lambda progress, total, **kw: bars.append(
         Bar(total)) or bars[-1])
     res = optimize_design(p, polish=False, seed_k=None, progress=True)
     (bar,) = bars
@@ -465,3 +465,38 @@ def test_progress_bar_counts_every_step_and_changes_nothing(capsys, monkeypatch)
     assert sum(s.startswith("NLP (") for s in bar.stages) == res.stats.starts
     assert [s for s in bar.stages if not s.startswith("NLP")] == ["certificate", "polish",
                                                                  "second start"]
+
+
+def test_progress_bar_shows_on_a_terminal_only(monkeypatch, capsys):
+    """progress=None follows whether stderr is a terminal; False never draws; the
+    alignability map steps its bar once per angle and closes it."""
+    import io
+    import sys
+
+    import gripalign_opt.tradeoffs as tradeoffs
+    from gripalign_opt._progress import progress_bar
+
+    assert progress_bar(False, 3, "x") is None
+    monkeypatch.setattr(sys, "stderr", io.StringIO())      # not a terminal
+    assert progress_bar(None, 3, "x") is None
+    bar = progress_bar(True, 3, "x")
+    bar.update(3)
+    bar.close()
+    assert bar.n == 3
+
+    class Bar:
+        def __init__(self):
+            self.n, self.closed = 0, False
+
+        def update(self, k=1):
+            self.n += k
+
+        def close(self):
+            self.closed = True
+    bars = []
+    monkeypatch.setattr(tradeoffs, "progress_bar",
+                        lambda progress, total, desc, unit: bars.append((total, Bar())) or
+                        bars[-1][1])
+    m = tradeoffs.alignability_map(load_problem("fig11"), theta_d_deg=[20.0], progress=True)
+    ((total, b),) = bars
+    assert total == 1 and b.n == 1 and b.closed and m.half_width_mm.size == 1

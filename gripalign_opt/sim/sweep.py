@@ -22,6 +22,7 @@ from ..design import Design, design_from_dict
 from ..errors import GripAlignError
 from ..problem import Problem
 from .core import OUTCOMES, draw_friction, simulate
+from .._progress import progress_bar
 
 __all__ = ["SweepResult", "sweep", "yaw_sweep", "simulated_window", "default_offsets"]
 
@@ -159,19 +160,11 @@ def _run_one(task: tuple) -> tuple[str, bool, float, float]:
     return r.outcome, r.settled, r.final_theta_deg, time.process_time() - t0
 
 
-def _bar(progress: bool, total: int, desc: str):
-    if not progress:
-        return None
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="trial", leave=False)
-
-
 def pool_map(fn, tasks: Sequence, *, processes: int, progress: bool, desc: str,
              initializer=None, initargs: tuple = (), chunksize: int | None = None) -> list:
     """``[fn(t) for t in tasks]`` with a progress bar, on ``processes`` spawned workers when
     ``processes > 1`` (``fn`` must be a top-level function); order kept."""
-    bar = _bar(progress, len(tasks), desc)
+    bar = progress_bar(progress, len(tasks), desc, unit="trial")
     out = []
     try:
         if processes <= 1:
