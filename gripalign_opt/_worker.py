@@ -117,11 +117,13 @@ class Background:
     :meth:`result` waits for the value (raising what ``fn`` raised); :meth:`cancel` sets
     ``stop`` and waits for the call to end.  One of the two must be called: the helper
     serves no other call until then.  ``elapsed``: the call's own time (s), once it has
-    ended; ``where``: "process", "thread" or "caller".
+    ended; ``where``: "process", "thread" or "caller".  ``start=False``: started by
+    :meth:`start` instead (or run by :meth:`result` if never started).
     """
 
-    def __init__(self, fn: str, args: tuple, *, eager: bool):
+    def __init__(self, fn: str, args: tuple, *, eager: bool, start: bool = True):
         module, name = fn.rsplit(".", 1)
+        self._name = fn
         self._fn: Callable[..., Any] = getattr(importlib.import_module(module), name)
         self._args = args
         self._stop = threading.Event()
@@ -132,12 +134,19 @@ class Background:
         self._helper: _Helper | None = None
         self.elapsed = 0.0
         self.where = "caller"
-        if not eager:
+        self._eager, self._started = eager, False
+        if start:
+            self.start()
+
+    def start(self) -> None:
+        """Start the call beside the caller (once; nothing if not ``eager``)."""
+        if self._started or self._done or not self._eager:
             return
+        self._started = True
         h = _take_helper()
         if h is not None:
             try:
-                h.send(("call", fn, args))
+                h.send(("call", self._name, self._args))
                 self._helper, self.where = h, "process"
                 return
             except (OSError, ValueError, pickle.PicklingError):

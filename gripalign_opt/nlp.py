@@ -251,11 +251,15 @@ class HeightsNLP:
         Slack required of every height row on the grid (absorbs the grid's error).
     rows : int
         Toppling rows per copy (after pruning); grown automatically.
+    compile : bool
+        Compile the solver now (:meth:`compile`); False: at the first solve, or when the
+        caller calls :meth:`compile`.
     """
 
     def __init__(self, problem: Problem, *, n_theta: int = 29, beta: float = 200.0,
                  margin_mm: float = 0.02, rows: int = 24, trust_mm: float = 3.0,
-                 closure_floor: float = 0.002, ipopt_options: dict | None = None):
+                 closure_floor: float = 0.002, ipopt_options: dict | None = None,
+                 compile: bool = True):
         self.problem = problem
         self.beta, self.margin, self.trust = float(beta), float(margin_mm), float(trust_mm)
         self.closure_floor = float(closure_floor)
@@ -291,6 +295,8 @@ class HeightsNLP:
         self._chains: dict[int, tuple] = {}       # per grid angle (:meth:`_chain`)
         self._gathers: dict[bool, tuple] = {}     # per side of the table (:meth:`_gather`)
         self._build()
+        if compile:
+            self.compile()
 
     # ----------------------------------------------------------------- constants
     def _pushing_interval(self) -> tuple[float, float]:
@@ -512,11 +518,15 @@ class HeightsNLP:
         opts.update(self.ipopt_options)
         opti.solver("ipopt", opts)
         self._opti = opti
-        # one solver Function, expanded to SX once; the solves below only call it
-        self._fun = opti.to_function("robust_heights", args, [d, s])
-        self._fun_args, self._fun_lb = (args, [d, s]), None
+        self._fun_args, self._fun, self._fun_lb = (args, [d, s]), None, None
         self._opts = opts
         self._maps: dict[int, Any] = {}
+
+    def compile(self) -> None:
+        """Turn the Opti into one solver Function, expanded to SX once (C++ with the GIL
+        released: 0.3 s on fig11); the solves only call it."""
+        if self._fun is None:
+            self._fun = self._opti.to_function("robust_heights", *self._fun_args)
 
     # ----------------------------------------------------------------- branch data
     def _topple_rows(self, h: np.ndarray, hp_lo: float, hp_hi: float,
@@ -735,7 +745,7 @@ class HeightsNLP:
         rows, need = self._topple_rows(*args)
         if need > self.rows:
             self.rows = need + 2
-            self._build()
+            self._build()       # compiled again at the next solve
             rows, need = self._topple_rows(*args)
         return rows, need
 
@@ -815,6 +825,7 @@ class HeightsNLP:
                     and all(np.array_equal(a, b) for a, b in zip(sel, prev[2]))):
                 break
             args = self._args(x, s, branch, rows, sel)
+            self.compile()
             out = self._fun(*args)
             st = self._fun.stats()
             iters += int(st.get("iter_count", 0))

@@ -44,6 +44,7 @@ from .offset import (_COARSE, LATTICE_MM, _Stopped, _default_reach_mm, _engine,
                      _engine_arrays, theta_grid)
 from ._worker import Background
 from ._progress import progress_bar
+from ._threads import default_workers
 from .problem import Problem
 from .toppling import pushing_slack, toppling_slacks_grid
 
@@ -142,18 +143,42 @@ def _nlp_for(problem: Problem, n_theta: int, margin: float) -> tuple[HeightsNLP,
     t0 = time.perf_counter()
     if len(_NLPS) > 16:
         _NLPS.clear()
-    nlp = _NLPS[key] = HeightsNLP(problem, n_theta=n_theta, margin_mm=margin)
+    nlp = HeightsNLP(problem, n_theta=n_theta, margin_mm=margin, compile=False)
+    _lp_beside()
+    nlp.compile()
+    _NLPS[key] = nlp
     return nlp, time.perf_counter() - t0
 
 
 _LP: PositionClosureLP | None = None
+_LP_LOCK = threading.Lock()
 
 
 def _lp() -> PositionClosureLP:
+    """The closure LP, built once per process (the first build imports cvxpy: 0.65 s)."""
     global _LP
-    if _LP is None:
-        _LP = PositionClosureLP()
+    with _LP_LOCK:
+        if _LP is None:
+            _LP = PositionClosureLP()
     return _LP
+
+
+def _lp_beside() -> None:
+    """Build the closure LP on a thread, where there is a second core: the caller is about
+    to compile its NLP, C++ that releases the GIL (fig11's first call, with the helper
+    started after the build: 4.6 -> 4.4 s).  An error there is left for the caller's own
+    :func:`_lp` to raise."""
+    if _LP is not None or default_workers() < 2:
+        return
+
+    def build() -> None:
+        try:
+            _lp()
+        except Exception:
+            pass
+
+    # not a daemon: an exit mid-import waits for it (at most the import)
+    threading.Thread(target=build, name="gripalign-lp").start()
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -686,9 +711,9 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     second = None
     if polish and seed_k is not None:
         # the second start does not depend on the NLP, so without a target it runs beside
-        # it from now on; with one it may not be needed at all
+        # it once the NLP is built; with one it may not be needed at all
         second = Background("gripalign_opt.optimize._second_start", (problem, seed_k, target),
-                            eager=not math.isfinite(target))
+                            eager=not math.isfinite(target), start=False)
     bar = progress_bar(progress, total=4, desc="optimise", unit="step")
     try:
         return _optimize(problem, n_theta, margin_mm, window_slack_mm, max_refine,
@@ -760,6 +785,10 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
     for refine in range(max_refine + 1):
         nlp, tb = _nlp_for(problem, nt, mg)
         timers["build"] += tb
+        if second is not None:
+            # only now: the helper's boot (a second Python) would share the two cores with
+            # the build and with cvxpy's import beside it (fig11's first call: 0.2 s)
+            second.start()
         sols: list[tuple[NLPSolution, Branch]] = []
         if refine == 0:
             starts, why = _toppling_starts(problem, nlp, vis)

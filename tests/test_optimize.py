@@ -500,3 +500,26 @@ def test_progress_bar_shows_on_a_terminal_only(monkeypatch, capsys):
     m = tradeoffs.alignability_map(load_problem("fig11"), theta_d_deg=[20.0], progress=True)
     ((total, b),) = bars
     assert total == 1 and b.n == 1 and b.closed and m.half_width_mm.size == 1
+
+
+def test_the_closure_lp_is_built_beside_the_first_nlp_compile():
+    """A fresh process: building the first NLP starts the closure LP (cvxpy's import) on a
+    thread, and the optimiser's own _lp() then returns that one LP."""
+    import subprocess
+    import sys
+
+    from gripalign_opt._threads import default_workers
+    if default_workers() < 2:
+        pytest.skip("one core: the LP is built in the caller")
+
+    code = ("import threading, gripalign_opt.optimize as o, gripalign_opt as g\n"
+            "assert o._LP is None\n"
+            "o._nlp_for(g.load_problem('fig11'), 29, 0.02)\n"
+            "[t.join() for t in threading.enumerate() if t.name == 'gripalign-lp']\n"
+            "lp = o._LP\n"
+            "assert lp is not None and o._lp() is lp\n"
+            "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"

@@ -100,3 +100,23 @@ def test_a_forked_child_does_not_use_its_parents_helper(fig11, monkeypatch):
     bg = W.Background(FN, (fig11, 3, math.inf), eager=True)
     assert bg.where == "process" and W._HELPER is parent
     bg.result()
+
+
+def test_a_deferred_call_starts_only_when_told(fig11, in_caller):
+    """start=False: nothing runs until start(); a cancelled one never ran; one never
+    started runs in the caller when its result is asked for."""
+    bg = W.Background(FN, (fig11, 10, math.inf), eager=True, start=False)
+    assert bg.where == "caller"
+    bg.start()
+    assert bg.where == "process"
+    bg.start()      # once only
+    assert bg.result() == in_caller
+    bg = W.Background(FN, (fig11, 10, math.inf), eager=True, start=False)
+    bg.cancel()
+    bg.start()      # cancelled: stays put
+    assert bg.where == "caller"
+    bg = W.Background(FN, (fig11, 10, math.inf), eager=True, start=False)
+    assert bg.result() == in_caller and bg.where == "caller"
+    # and the helper is free for the next call
+    bg = W.Background(FN, (fig11, 3, math.inf), eager=True)
+    assert bg.where == "process" and bg.result() is not None
