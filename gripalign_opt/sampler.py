@@ -578,7 +578,7 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     theta = theta_grid(problem.theta_d, resolution_deg)
     fr = problem.friction.grid()
     bar = progress_bar(progress, total=3 if implementation == "fast" else len(pts["A_prime"]),
-               desc=f"sampling k={k}")
+                       desc=f"sampling k={k}")
     interrupted = False
     try:
         tick = (lambda _: bar.update(1)) if bar else None
@@ -598,9 +598,9 @@ def sample_designs(problem: Problem, k: int = 10, *, implementation: str = "fast
     verdicts: list[_Verdicts] = []
     # units: one per design certified, two per design ranked (its window's scan and ends)
     bar = progress_bar(progress and sols.shape[0] > 200 if progress is not None else None,
-               total=sols.shape[0] * (3 if rank else 1),
-               desc=f"certifying{' and ranking' if rank else ''} {sols.shape[0]} solutions",
-               unit="design")
+                       total=sols.shape[0] * (3 if rank else 1),
+                       desc=f"certifying{' and ranking' if rank else ''} {sols.shape[0]} solutions",
+                       unit="design")
     if sols.shape[0] and not interrupted:
         kw = {"resolution_deg": resolution_deg, "friction": fr, "memo": memo}
         try:
