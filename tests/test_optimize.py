@@ -67,6 +67,36 @@ def test_binding_lines_are_the_envelope():
         assert np.all(gap[keep] < 1e-6)
 
 
+def test_binding_on_batches_of_few_lines_with_ties():
+    """Rows of 0-3 lines (the one- and two-line rows take a vectorised path), with equal
+    slopes and equal lines: every winner of a dense brute force is kept, every kept line
+    reaches the max, equal lines are kept once, and a row's mask does not depend on the
+    batch it is in."""
+    rng = np.random.default_rng(5)
+    c0 = rng.integers(-2, 3, (400, 3)).astype(float)
+    c1 = rng.integers(-1, 2, (400, 3)).astype(float)
+    c0[rng.random(c0.shape) < 0.35] = -np.inf            # absent lines
+    w = 2.0
+    keep = _binding(c0, c1, w)
+    u = np.linspace(0, w, 2001)
+    for r in range(c0.shape[0]):
+        fin = np.flatnonzero(np.isfinite(c0[r]))
+        assert np.array_equal(keep[r], _binding(c0[r:r + 1], c1[r:r + 1], w)[0])
+        assert not keep[r, np.isinf(c0[r])].any()
+        if not fin.size:
+            continue
+        y = c0[r, fin, None] + c1[r, fin, None] * u
+        top = y.max(axis=0)
+        kept = keep[r, fin]
+        # every point of [0, w] has a kept line at the max
+        assert np.all(np.isclose(y[kept].max(axis=0), top))
+        # every kept line reaches the max somewhere
+        assert np.all((top[None, :] - y[kept]).min(axis=1) < 1e-9)
+        # equal lines: one of them
+        lines = {(c0[r, i], c1[r, i]) for i in fin[kept]}
+        assert len(lines) == kept.sum()
+
+
 def test_toppling_rows_match_the_exact_slacks(fig11):
     """On the NLP's grid, the branch rows at the iterate hold iff (15)-(16) hold there.
 
