@@ -458,6 +458,25 @@ def test_random_race_has_teeth():
     assert found >= 20
 
 
+class _RecordingBar:
+    """A stand-in for a tqdm bar that records what it is told."""
+
+    def __init__(self, total):
+        self.total, self.n, self.stages, self.closed = total, 0, [], False
+
+    def update(self, k=1):
+        self.n += k
+
+    def set_postfix_str(self, s, refresh=True):
+        self.stages.append(s)
+
+    def refresh(self):
+        pass
+
+    def close(self):
+        self.closed = True
+
+
 def test_progress_bar_counts_every_step_and_changes_nothing(capsys, monkeypatch):
     """progress=True draws a bar on stderr (tqdm); a step per NLP solve and per phase
     after it, ending full and closed; the result is the same as without it."""
@@ -471,24 +490,9 @@ def test_progress_bar_counts_every_step_and_changes_nothing(capsys, monkeypatch)
     assert loud.design.heights == quiet.design.heights
     assert loud.design.certificate.offset_window_mm == quiet.design.certificate.offset_window_mm
 
-    class Bar:      # records what the optimiser tells its bar
-        def __init__(self, total, **kw):
-            self.total, self.n, self.stages, self.closed = total, 0, [], False
-
-        def update(self, k):
-            self.n += k
-
-        def set_postfix_str(self, s, refresh=True):
-            self.stages.append(s)
-
-        def refresh(self):
-            pass
-
-        def close(self):
-            self.closed = True
     bars = []
     monkeypatch.setattr(optimize, "progress_bar", lambda progress, total, **kw: bars.append(
-        Bar(total)) or bars[-1])
+        _RecordingBar(total)) or bars[-1])
     res = optimize_design(p, polish=False, seed_k=None, progress=True)
     (bar,) = bars
     assert bar.closed and bar.n == bar.total == res.stats.starts + 3
@@ -514,22 +518,12 @@ def test_progress_bar_shows_on_a_terminal_only(monkeypatch, capsys):
     bar.close()
     assert bar.n == 3
 
-    class Bar:
-        def __init__(self):
-            self.n, self.closed = 0, False
-
-        def update(self, k=1):
-            self.n += k
-
-        def close(self):
-            self.closed = True
     bars = []
-    monkeypatch.setattr(tradeoffs, "progress_bar",
-                        lambda progress, total, desc, unit: bars.append((total, Bar())) or
-                        bars[-1][1])
+    monkeypatch.setattr(tradeoffs, "progress_bar", lambda progress, total, desc, unit:
+                        bars.append(_RecordingBar(total)) or bars[-1])
     m = tradeoffs.alignability_map(load_problem("fig11"), theta_d_deg=[20.0], progress=True)
-    ((total, b),) = bars
-    assert total == 1 and b.n == 1 and b.closed and m.half_width_mm.size == 1
+    (b,) = bars
+    assert b.total == 1 and b.n == 1 and b.closed and m.half_width_mm.size == 1
 
 
 def test_the_closure_lp_is_built_beside_the_first_nlp_compile():
