@@ -607,3 +607,41 @@ def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engi
             assert len(r.lifted_contacts) == 4
         else:
             assert r.outcome == "wrong orientation", r
+
+
+# Above 0, where F's jaw-mate leaves after the first contact and the model's catch rule
+# (offset_response.md item 5, "Known disagreement") says it fails: two fig11 designs, the
+# optimiser's (its heights as input) inside its window, and one of the sampler's (k = 8)
+# 0.3 mm past the top end that rule sets.
+_LEAVE_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
+                ((92.2652, 3.3583, 41.0613, 93.8823), 1.325)]
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("heights,delta", _LEAVE_CASES)
+def test_above_zero_after_the_jaw_mate_leaves_the_part_still_reaches_the_pocket(
+        engine, heights, delta):
+    """At every corner of the friction box the part ends in the four-tip pocket at theta_d
+    (the strict reading of aligned), in both engines."""
+    p = load_problem("fig11")
+    d = Design.from_heights(p, *heights)
+    f = p.friction
+    for mu_s in (0.0, f.mu_s_max):
+        for mu_t in (f.mu_t_min, f.mu_t_max):
+            r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=mu_s, mu_t=mu_t)
+            assert r.success and len(r.lifted_contacts) == 4, (mu_s, mu_t, r)
+            assert r.lifted_theta_deg == pytest.approx(p.theta_d_deg, abs=0.1), r
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="the model's catch rule after a jaw-mate leaves above 0 is "
+                          "conservative (offset_response.md item 5, 'Known disagreement')")
+@pytest.mark.parametrize("heights,delta", _LEAVE_CASES)
+def test_above_zero_the_model_agrees_with_the_simulation_after_the_jaw_mate_leaves(
+        heights, delta):
+    """Where the simulation reaches the pocket (the test above) the model should say
+    aligned. It says "A leaves after first contact": A's force at lift-off is just below 0
+    and 5d judges B''s catch at the shift where A left, leaving out the rise meanwhile."""
+    p = load_problem("fig11")
+    m = offset_response(p, Design.from_heights(p, *heights), delta)
+    assert m.aligned, m
