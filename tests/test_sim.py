@@ -619,16 +619,19 @@ _LEAVE_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
 
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("heights,delta", _LEAVE_CASES)
+@pytest.mark.parametrize("tip_radius", [0.5, 0.1])
 def test_above_zero_after_the_jaw_mate_leaves_the_part_still_reaches_the_pocket(
-        engine, heights, delta):
+        engine, heights, delta, tip_radius):
     """At every corner of the friction box the part ends in the four-tip pocket at theta_d
-    (the strict reading of aligned), in both engines."""
+    (the strict reading of aligned), in both engines, with the default round tips and with
+    nearly point tips (the model's): not the tips' reach."""
     p = load_problem("fig11")
     d = Design.from_heights(p, *heights)
     f = p.friction
     for mu_s in (0.0, f.mu_s_max):
         for mu_t in (f.mu_t_min, f.mu_t_max):
-            r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=mu_s, mu_t=mu_t)
+            r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=mu_s, mu_t=mu_t,
+                         tip_radius=tip_radius)
             assert r.success and len(r.lifted_contacts) == 4, (mu_s, mu_t, r)
             assert r.lifted_theta_deg == pytest.approx(p.theta_d_deg, abs=0.1), r
 
