@@ -41,6 +41,13 @@ DEFAULT_RESOLUTION_DEG = 0.05
 #: Offsets are evaluated on this lattice (mm): windows are exact to it.
 LATTICE_MM = 0.005
 _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on the lattice
+#: The model's steps are lengths (the lattice, the path points, ``PATH_STEP_MM``) and an
+#: angle per path step (``_JUMP``), set on parts of 40-100 mm (``Problem.char_length``); the
+#: quasi-static model itself is scale-free (forces in part weights).  A smaller part is
+#: judged on its copy scaled up by the smallest integer that brings it to this size
+#: (:func:`_model`), and the answers are scaled back (formulations/offset_response.md,
+#: "Window").
+MODEL_LENGTH_MM = 40.0
 #: A bisection of at most this many (design, lattice point) verdicts asks for all of them in
 #: one call (:meth:`_WindowEngine._bisect`): on a few designs a call's fixed cost dominates.
 _SPECULATE_KEYS = 72
@@ -112,6 +119,35 @@ class OffsetOutcome:
                 "final_theta_deg": self.final_theta_deg, "first_contact": self.first_contact,
                 "theta_1_deg": self.theta_1_deg, "alignment": self.alignment,
                 "lift_mm": self.lift_mm}
+
+
+_MODELS: dict = {}
+_MODELS_LOCK = threading.Lock()
+
+
+def _model_scale(problem: Problem) -> int:
+    """The integer factor by which the offset model scales ``problem`` (1: not scaled)."""
+    return max(1, math.ceil(MODEL_LENGTH_MM / problem.char_length - 1e-9))
+
+
+def _model(problem: Problem) -> tuple[Problem, int]:
+    """The problem the offset model works on and its scale factor (``MODEL_LENGTH_MM``).
+
+    Cached per problem object, so that the caches keyed by the problem (the rolling table)
+    are shared by every engine of one caller's problem.
+    """
+    f = _model_scale(problem)
+    if f == 1:
+        return problem, 1
+    with _MODELS_LOCK:
+        hit = _MODELS.get(id(problem))
+        if hit is not None and hit[0] is problem:
+            return hit[1], f
+        if len(_MODELS) > 32:
+            _MODELS.clear()
+        q = problem.scaled(f)
+        _MODELS[id(problem)] = (problem, q)
+        return q, f
 
 
 def theta_grid(theta_max: float, resolution_deg: float) -> np.ndarray:
@@ -222,7 +258,9 @@ def _classify(problem: Problem, theta: np.ndarray, below: np.ndarray, push_bad: 
 #: a path has at most ``_PATH_MAX`` steps; the window scan visits the same points.
 PATH_STEP_MM = 0.05
 _PATH_MAX = 16
-_JUMP = math.radians(1.0)   # a larger step of theta_F(s) between path points is a fold
+#: theta_F(s) turning by more than this per PATH_STEP_MM of s between path points is a fold
+#: (a rate: a path's points are a stride apart, and the stride grows with the offset)
+_JUMP = math.radians(1.0)
 
 
 _K1_MAX = _PATH_MAX + 3     # more than the path points of any offset (ids of path 2)
@@ -337,7 +375,8 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
     (3, E) and sides ``right`` (3, E), the distinct ``mus``.
 
     Returns ``broken`` (E,): a's angle or a tip's chord missing; ``step`` (E,): the step
-    a -> b is a fold (theta jumps by more than ``_JUMP``) or opens the jaws; ``zmin`` (E,):
+    a -> b is a fold (theta turns by more than ``_JUMP`` per ``PATH_STEP_MM`` of s, or by
+    ``_JUMP`` on a shorter step) or opens the jaws; ``zmin`` (E,):
     the lowest vertex at a (mm, P on the table); ``flags`` (n_mu, 4, E): at each mu_t,
     whether every normal force is negative or the balance singular, and whether tip 0, 1,
     2's force is negative.  ``forces``, if a list, receives the forces (3, E) per mu_t.
@@ -365,7 +404,10 @@ def _path_points(problem: Problem, th_a: np.ndarray, th_b: np.ndarray, s_a: np.n
     t = com[:E, 0]
     rhs = np.stack([np.zeros_like(t), np.ones_like(t), t])  # minus the weight's wrench
     # kinematic failures, whatever the friction
-    jump = np.abs(th[E:] - th[:E]) > _JUMP
+    # per PATH_STEP_MM: a fixed angle per step made a smooth turn of 1.08 deg over a
+    # 0.2 mm stride a fold (a random part's window lost 0.3 mm, on its copy at 3/4 size)
+    jump = np.abs(th[E:] - th[:E]) > _JUMP * np.maximum(1.0, np.abs(s[:E] - s[E:])
+                                                        / PATH_STEP_MM)
     w = np.where(broken, np.nan, _jaw_opening(xs, np.concatenate([right, right], axis=1)))
     opens = w[E:] > w[:E] + 1e-9
     # the jaws must do the lift's work: each pushes with S, so closing them by w_a - w_b
@@ -1142,10 +1184,19 @@ class _Cache:
 
 
 class _WindowEngine:
-    """Offset responses of N designs on the offset lattice, with shared, cached parts."""
+    """Offset responses of N designs on the offset lattice, with shared, cached parts.
+
+    Its public methods take and give offsets of the caller's problem (lattice indices of
+    ``LATTICE_MM``, mm).  Inside, it works on the model's problem (:func:`_model`, scaled
+    by ``scale``), whose lattice is ``LATTICE_MM / scale`` of the caller's: windows are
+    found on that finer lattice and rounded inward to ``LATTICE_MM``.
+    """
 
     def __init__(self, problem: Problem, H0: np.ndarray, O: np.ndarray, closure_ok: np.ndarray,
                  resolution_deg: float, friction: np.ndarray, continuation: bool = True):
+        problem, self.scale = _model(problem)
+        if self.scale > 1:
+            H0, O = H0 * self.scale, O * self.scale
         self.problem, self.fr = problem, friction
         self.stop: threading.Event | None = None   # set: the next evaluation raises _Stopped
         self.mu_t = np.unique(friction[:, 1])
@@ -1476,8 +1527,13 @@ class _WindowEngine:
         return lambda i, d: self._contacts(side, i, d)
 
     def aligned(self, rows: np.ndarray, js: np.ndarray) -> np.ndarray:
-        """Whether designs ``rows`` are aligned at lattice offsets ``js``, bool, in blocks
-        (only the verdicts are kept: the memory of a large scan)."""
+        """Whether designs ``rows`` are aligned at lattice offsets ``js`` (of
+        ``LATTICE_MM``), bool."""
+        return self._aligned(rows, np.asarray(js) * self.scale)
+
+    def _aligned(self, rows: np.ndarray, js: np.ndarray) -> np.ndarray:
+        """:meth:`aligned` at offsets ``js`` of the model's lattice, in blocks (only the
+        verdicts are kept: the memory of a large scan)."""
         out = np.empty(rows.size, dtype=bool)
         for a, (code, _, _) in self._blocks(rows, js):
             out[a:a + code.size] = code == _CODE[ALIGNED]
@@ -1488,7 +1544,7 @@ class _WindowEngine:
         """``(lo, hi)`` in mm: the lattice interval of aligned offsets around 0, for the
         designs ``rows`` (default all; the others get (0, 0))."""
         N = self.H0.shape[0]
-        jmax = int(max_mm / LATTICE_MM + 1e-9)   # 0.35 / 0.005 is 69.99...
+        jmax = int(max_mm * self.scale / LATTICE_MM + 1e-9)   # 0.35 / 0.005 is 69.99...
         ok0 = self._aligned_at_0(rows)
         n_rows = N if rows is None else len(rows)
         out = []
@@ -1502,7 +1558,7 @@ class _WindowEngine:
             while alive.size and m * _COARSE <= jmax:
                 ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
                 rr = np.repeat(alive, ms.size)
-                al = self.aligned(rr, np.tile(sign * ms * _COARSE, alive.size))
+                al = self._aligned(rr, np.tile(sign * ms * _COARSE, alive.size))
                 al = al.reshape(alive.size, ms.size)
                 first_bad = np.where(al.all(axis=1), ms.size, np.argmin(al, axis=1))
                 last[alive] = np.where(first_bad > 0, ms[np.maximum(first_bad - 1, 0)],
@@ -1514,12 +1570,12 @@ class _WindowEngine:
             a = last.copy()
             todo = np.flatnonzero(bad > 0)
             a[todo] = self._bisect(todo, sign, last[todo], bad[todo])
-            out.append(np.where(ok0, np.round(sign * a * LATTICE_MM, 9), 0.0))
+            out.append(np.where(ok0, np.round(sign * (a // self.scale) * LATTICE_MM, 9), 0.0))
         return out[0], out[1]
 
     def _bisect(self, rows: np.ndarray, sign: int, a: np.ndarray, b: np.ndarray, *,
                 progress: Callable[[np.ndarray], object] | None = None) -> np.ndarray:
-        """Last aligned lattice index (in steps of ``sign``) of designs ``rows``, between
+        """Last aligned model lattice index (in steps of ``sign``) of designs ``rows``, between
         an aligned ``a`` and a non-aligned ``b`` (arrays like ``rows``); ``progress(i)``:
         called with the positions in ``rows`` of the designs found in each round."""
         a, b = a.copy(), b.copy()
@@ -1533,14 +1589,14 @@ class _WindowEngine:
             inside = t[None, :] < (b - a)[:, None]                      # (R, gap - 1)
             r_i, t_i = np.nonzero(inside)
             known = np.zeros(inside.shape, dtype=bool)
-            known[r_i, t_i] = self.aligned(rows[r_i], sign * (a[r_i] + t[t_i]))
+            known[r_i, t_i] = self._aligned(rows[r_i], sign * (a[r_i] + t[t_i]))
             a0 = a.copy()
 
             def aligned(i: np.ndarray, mid: np.ndarray) -> np.ndarray:
                 return known[i, mid - a0[i] - 1]
         else:
             def aligned(i: np.ndarray, mid: np.ndarray) -> np.ndarray:
-                return self.aligned(rows[i], sign * mid)
+                return self._aligned(rows[i], sign * mid)
         while todo.size:
             found = b[todo] - a[todo] <= 1
             if progress is not None:
@@ -1560,7 +1616,7 @@ class _WindowEngine:
         N = self.H0.shape[0]
         rows = np.arange(N) if rows is None else np.asarray(rows, dtype=int)
         ok0 = np.zeros(N, dtype=bool)
-        ok0[rows] = self.aligned(rows, np.zeros(rows.size, dtype=int))
+        ok0[rows] = self._aligned(rows, np.zeros(rows.size, dtype=int))
         return ok0
 
     def aligned_both_ways(self, j: int) -> np.ndarray:
@@ -1591,9 +1647,9 @@ class _WindowEngine:
                         progress: Callable[[float], object] | None) -> np.ndarray:
         """:meth:`half_widths` of designs ``R`` (mm), an array like ``R``."""
         tick = progress if progress is not None else (lambda units: None)
-        jmax = int(max_mm / LATTICE_MM + 1e-9)   # 0.35 / 0.005 is 69.99...
+        jmax = int(max_mm * self.scale / LATTICE_MM + 1e-9)   # 0.35 / 0.005 is 69.99...
         n = R.size
-        ok0 = self.aligned(R, np.zeros(n, dtype=int))
+        ok0 = self._aligned(R, np.zeros(n, dtype=int))
         last = np.zeros(n, dtype=int)              # last coarse index aligned on both sides
         fail_m = np.zeros(n, dtype=int)            # first coarse index where a side fails
         fail_side = np.zeros((n, 2), dtype=bool)   # (minus, plus) side fails there
@@ -1604,7 +1660,7 @@ class _WindowEngine:
         while alive.size and m * _COARSE <= jmax:
             ms = np.arange(m, min(m + block, jmax // _COARSE + 1))
             js = np.concatenate([-ms, ms]) * _COARSE
-            al = self.aligned(np.repeat(R[alive], js.size), np.tile(js, alive.size))
+            al = self._aligned(np.repeat(R[alive], js.size), np.tile(js, alive.size))
             al = al.reshape(alive.size, 2, ms.size)
             both = al.all(axis=1)
             fb = np.where(both.all(axis=1), ms.size, np.argmin(both, axis=1))
@@ -1631,7 +1687,7 @@ class _WindowEngine:
                              progress=None if progress is None else
                              (lambda i, sub=sub: tick(float(share[sub[i]].sum()))))
             hw[sub] = np.minimum(hw[sub], a)
-        return np.where(ok0, np.round(hw * LATTICE_MM, 9), 0.0)
+        return np.where(ok0, np.round((hw // self.scale) * LATTICE_MM, 9), 0.0)
 
 
 def _default_reach_mm(problem: Problem) -> float:
@@ -1822,16 +1878,18 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     >>> offset_response(p, example_design("fig12"), 0.0).outcome
     'aligned'
     """
+    fault = _grasp_fault(design)   # the four-tip grasp is scale-free: the caller's part
+    problem, f = _model(problem)
     fr = problem.friction.grid()
     theta = _response_theta(problem, resolution_deg)
-    (dA, dAp, dB, dBp), (xAB, xApBp) = design.arrays()
-    d = float(delta)
+    (dA, dAp, dB, dBp), (xAB, xApBp) = (f * np.asarray(v, dtype=float)
+                                        for v in design.arrays())
+    d = float(delta) * f
     a = np.array
     push_bad, kf, why = _topple(problem, a([dA + d]), a([dAp + d]), theta, fr)
     nB, thB = _contact(problem, a([dA + d]), a([dB + d]), a([xAB]), "right", theta)
     nBp, thBp = _contact(problem, a([dAp + d]), a([dBp + d]), a([xApBp]), "left", theta)
     below = a([min(dA, dAp, dB, dBp) + d <= 0])
-    fault = _grasp_fault(design)
     code, final, who = _classify(problem, theta, below, push_bad, kf, why, nB, thB, nBp, thBp,
                                  a([fault is None]))
     w = int(who[0])
@@ -1886,10 +1944,10 @@ def offset_response(problem: Problem, design: Design, delta: float, *,
     out = OUTCOMES[int(code[0])]
     if out == "no form closure" and fault is not None:
         out = fault
-    return OffsetOutcome(d, out, math.degrees(float(final[0])), name,
+    return OffsetOutcome(float(delta), out, math.degrees(float(final[0])), name,
                          None if name is None else math.degrees(th1),
                          None if out != ALIGNED else ("strict" if align == 1 else "settled"),
-                         lift)
+                         lift / f)
 
 
 def _continues(delta, who, th1, code) -> bool:

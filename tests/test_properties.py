@@ -108,3 +108,45 @@ def test_window_invariance_on_sampled_designs():
         if n == 4:
             break
     assert n == 4
+
+
+def _valid_cases(n):
+    """The first ``n`` random parts (seeds 0, 1, ...) with a sampled design that certifies."""
+    out = []
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        p = random_problem(rng)
+        res = sample_designs(p, 3, rank=False, progress=False)
+        if not res.designs:
+            continue
+        d = res.designs[int(rng.integers(len(res.designs)))]
+        a = certify(p, d)
+        if a.valid:
+            out.append((p, d, a))
+            if len(out) == n:
+                return out
+    raise AssertionError("too few random parts with a valid design")
+
+
+@pytest.mark.parametrize("s", [0.1, 0.25])
+def test_window_of_a_small_part_is_the_full_size_window_scaled(s):
+    """Quasi-static statics is scale-free, so a part scaled by s has the window scaled by s.
+    The model's steps are lengths; it judges parts below offset.MODEL_LENGTH_MM on a copy
+    scaled up to that size, and its fold test is a rate, so the two agree to the lattice
+    of the small part (0.005 mm there, 0.005 / s mm at full size).  Before, 7 of these 24
+    cases differed by up to 1.9 mm at full size."""
+    cases = _valid_cases(12)
+    bad = []
+    for p, d, a in cases:
+        ps = p.scaled(s)
+        b = certify(ps, _scaled_design(ps, d, s))
+        assert b.valid
+        err = max(abs(x / s - y) for x, y in zip(b.offset_window_mm, a.offset_window_mm))
+        if err > 0.006 / s:
+            bad.append((round(p.char_length, 1), a.offset_window_mm, b.offset_window_mm))
+    assert not bad, bad
+
+
+def _scaled_design(ps, d, s):
+    h = d.heights
+    return Design.from_heights(ps, *(s * h[k] for k in ("d_A", "d_A_prime", "d_B", "d_B_prime")))
