@@ -41,7 +41,7 @@ from .closure import normals_span, signed_minors
 from .lp import PositionClosureLP, closure_data
 from .nlp import COPIES, Branch, HeightsNLP, NLPSolution, _edge_params
 from .offset import (_COARSE, LATTICE_MM, _Stopped, _default_reach_mm, _engine,
-                     _engine_arrays, theta_grid)
+                     _engine_arrays, _model, theta_grid)
 from ._worker import Background
 from ._progress import progress_bar
 from ._threads import default_workers
@@ -706,6 +706,22 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     if target_mm is not None and not (isinstance(target_mm, (int, float))
                                       and not isinstance(target_mm, bool) and target_mm > 0):
         raise GripAlignError(f"target_mm: must be None or a number > 0 (mm), got {target_mm!r}")
+    model, f = _model(problem)
+    if f > 1:
+        # the optimiser's steps are lengths as well (margins, polish steps, the lattice),
+        # set on parts of the model's size: it works on the model's copy of a small part
+        # (lever: 0.26 mm half-width on the part itself, 0.29 on its copy)
+        t_start = time.perf_counter()
+        res = optimize_design(model, n_theta=n_theta, margin_mm=f * margin_mm,
+                              window_slack_mm=f * window_slack_mm, max_refine=max_refine,
+                              keep_candidates=keep_candidates, polish=polish, seed_k=seed_k,
+                              target_mm=None if target_mm is None else f * target_mm,
+                              progress=progress)
+        back = _scaled_back(problem, res, f, t_start)
+        if back is not None:
+            return back
+        # the part's own certificate rejects the copy's design (round-off at a bound):
+        # optimise the part itself
     target = math.inf if target_mm is None else float(target_mm)
     t_start = time.perf_counter()
     second = None
@@ -723,6 +739,32 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             second.cancel()     # a failure or an error: the thread stops at its next block
         if bar is not None:
             bar.close()
+
+
+def _scaled_back(problem: Problem, res: OptimizeResult, f: int, t_start: float
+                 ) -> OptimizeResult | None:
+    """``res``, found on ``problem`` scaled by ``f``, for ``problem`` itself: lengths divided
+    by ``f``, every design rebuilt on the part and certified there (the judge).  None when
+    the returned design fails that certificate."""
+    st = replace(res.stats, margin_mm=res.stats.margin_mm / f,
+                 polish_gain_mm=res.stats.polish_gain_mm / f)
+    q = res.nlp_solution
+    q = None if q is None else replace(q, heights=q.heights / f, s=q.s / f)
+
+    def back(d: Design, window: bool) -> Design | None:
+        dd = Design.from_heights(problem, *(np.asarray(d.arrays()[0]) / f), method=d.method)
+        c = certify(problem, dd, window=window)
+        return dd.with_certificate(c) if c.valid else None
+
+    design = None
+    if res.success:
+        design = back(res.design, True)
+        if design is None:
+            return None
+    cands = tuple(c for c in (back(d, True) for d in res.candidates) if c is not None)
+    st = replace(st, time_s=time.perf_counter() - t_start)
+    return replace(res, design=design, s_nlp_mm=res.s_nlp_mm / f, stats=st, candidates=cands,
+                   nlp_solution=q)
 
 
 class _Steps:

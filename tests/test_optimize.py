@@ -547,3 +547,25 @@ def test_the_closure_lp_is_built_beside_the_first_nlp_compile():
                          timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_a_small_part_is_optimised_on_the_models_copy():
+    """fig11 at a quarter of its size (14 mm) is below offset.MODEL_LENGTH_MM: the optimiser
+    works on its copy scaled by 3 and returns a design of the small part itself, certified
+    there, in the part's lengths, at least as wide as the sampler's best at k = 6 on the
+    small part (the oracle, its own ranking) to a lattice step."""
+    from gripalign_opt.offset import LATTICE_MM, _model_scale
+
+    p = load_problem("fig11").scaled(0.25)
+    assert _model_scale(p) == 3
+    o = optimize_design(p, margin_mm=0.01)
+    assert o.success and o.design.problem is p
+    c = certify(p, o.design)
+    assert c.valid and c.offset_window_mm == o.offset_window_mm
+    assert o.stats.margin_mm == pytest.approx(0.01 * 2 ** o.stats.refinements)
+    # the NLP's figures are the part's, not the copy's (3x): fig11's tips are below 102 mm
+    assert np.all(o.nlp_solution.heights < 0.25 * 110) and o.s_nlp_mm < 0.25 * 2.0
+    s = sample_designs(p, 6, progress=False)
+    assert s.success
+    assert o.half_width_mm >= s.best.certificate.half_width_mm - LATTICE_MM, \
+        (o.half_width_mm, s.best.certificate.half_width_mm)
