@@ -12,6 +12,6 @@ def progress_bar(progress: bool | None, total: int, desc: str, unit: str = "stag
         progress = sys.stderr.isatty()
     if not progress:
         return None
-    from tqdm import tqdm
+    from tqdm.auto import tqdm   # a widget in a notebook, text on a terminal
 
     return tqdm(total=total, desc=desc, unit=unit, leave=False)

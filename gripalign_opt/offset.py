@@ -1966,7 +1966,11 @@ def offset_window(problem: Problem, design: Design, *,
 
     Offsets on a lattice of ``LATTICE_MM`` (0.005 mm): scan outward in 0.05 mm steps to
     the first non-aligned offset, then bisect on the lattice, so the window is good to
-    0.01 mm (an aligned gap narrower than 0.05 mm inside it could be missed).
+    0.01 mm; a run of non-aligned offsets narrower than 0.05 mm inside it can be stepped
+    over (fig11's optimised design has one at +0.905 ... +0.920 mm, where the simulation
+    aligns: formulations/offset_response.md, "Known disagreement").  A part smaller than
+    ``MODEL_LENGTH_MM`` is judged on its scaled-up copy (steps ``1 / f`` as long), the
+    window rounded inward to the lattice.
     ``(0, 0)`` when delta = 0 is not aligned.  ``max_mm`` caps the scan (default: the
     part's width plus height); ``continuation`` as in :func:`offset_response`.
 
