@@ -90,11 +90,11 @@ def random_design(problem: Problem, rng: np.random.Generator) -> Design:
     return Design.from_points(problem, pts, method="random")
 
 
-def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None
-                     ) -> tuple[int, bool, float, bool, float, str]:
-    """Part ``i`` of the sequence ``random_problem(default_rng(seed))``: the sampler at ``k``
-    against the optimiser.  Returns (i, sampler found, its best half-width, optimiser found,
-    its half-width, its message).
+def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = None,
+                     scale: float = 1.0) -> tuple[int, bool, float, bool, float, str]:
+    """Part ``i`` of the sequence ``random_problem(default_rng(seed))``, scaled by ``scale``:
+    the sampler at ``k`` against the optimiser.  Returns (i, sampler found, its best
+    half-width, optimiser found, its half-width, its message), in mm of the scaled part.
 
     With ``cap_mm`` the half-widths are min(half-width, cap_mm): every sampled window is
     scanned up to the cap, and the optimiser is asked for the sampler's best half-width
@@ -109,6 +109,8 @@ def random_part_race(seed: int, i: int, *, k: int = 6, cap_mm: float | None = No
     rng = np.random.default_rng(seed)
     for _ in range(i + 1):
         p = random_problem(rng)
+    if scale != 1.0:
+        p = p.scaled(scale)
     s = sample_designs(p, k, rank=cap_mm is None, progress=False)
     if cap_mm is None:
         o = optimize_design(p)

@@ -46,7 +46,7 @@ _COARSE = 10  # scan outward every 10 lattice steps (0.05 mm), then bisect on th
 #: quasi-static model itself is scale-free (forces in part weights).  A smaller part is
 #: judged on its copy scaled up by the smallest integer that brings it to this size
 #: (:func:`_model`), and the answers are scaled back (formulations/offset_response.md,
-#: "Window").
+#: "Window", *Scale*).
 MODEL_LENGTH_MM = 40.0
 #: A bisection of at most this many (design, lattice point) verdicts asks for all of them in
 #: one call (:meth:`_WindowEngine._bisect`): on a few designs a call's fixed cost dominates.

@@ -642,8 +642,14 @@ def _half_widths(problem: Problem, designs: list[Design], cap_mm: float | None) 
     return eng.half_widths(cap, top=True)
 
 
-def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0.02,
-                    window_slack_mm: float = 0.005, max_refine: int = 2,
+#: Defaults of :func:`optimize_design`'s ``margin_mm`` and ``window_slack_mm`` (mm), on
+#: the judge's part (``offset._model``)
+MARGIN_MM = 0.02
+WINDOW_SLACK_MM = 0.005
+
+
+def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float | None = None,
+                    window_slack_mm: float | None = None, max_refine: int = 2,
                     keep_candidates: bool = False, polish: bool = True,
                     seed_k: int | None = SEED_K, target_mm: float | None = None,
                     progress: bool | None = None) -> OptimizeResult:
@@ -654,10 +660,13 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     problem : Problem
     n_theta : int
         Angles of the NLP's theta grid (refinements double it).
-    margin_mm : float
+    margin_mm : float, optional
         Slack the NLP demands of every row on its grid (mm); refinements double it.
-    window_slack_mm : float
-        Half-width (mm) the closure LP may give up to widen the fixturing ranges.
+        Default ``MARGIN_MM`` (0.02 mm) on the part the judge works on: for a part below
+        ``offset.MODEL_LENGTH_MM`` that is its copy scaled up by f, so 0.02 / f mm here.
+    window_slack_mm : float, optional
+        Half-width (mm) the closure LP may give up to widen the fixturing ranges; default
+        ``WINDOW_SLACK_MM`` (0.005 mm), on the judge's part like ``margin_mm``.
     max_refine : int
         Re-solves with a finer grid when a solution fails the certificate.
     keep_candidates : bool
@@ -698,8 +707,10 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
         raise GripAlignError("problem: expected a Problem (see load_problem)")
     if not (isinstance(n_theta, int) and n_theta >= 9):
         raise GripAlignError(f"n_theta: must be an integer >= 9, got {n_theta!r}")
-    if not margin_mm > 0:
+    if margin_mm is not None and not margin_mm > 0:
         raise GripAlignError(f"margin_mm: must be > 0, got {margin_mm!r}")
+    if window_slack_mm is not None and not window_slack_mm >= 0:
+        raise GripAlignError(f"window_slack_mm: must be >= 0, got {window_slack_mm!r}")
     if seed_k is not None and (isinstance(seed_k, bool) or not isinstance(seed_k, int)
                                or seed_k < 1):
         raise GripAlignError(f"seed_k: must be None or an integer >= 1, got {seed_k!r}")
@@ -710,10 +721,14 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
     if f > 1:
         # the optimiser's steps are lengths as well (margins, polish steps, the lattice),
         # set on parts of the model's size: it works on the model's copy of a small part
-        # (lever: 0.26 mm half-width on the part itself, 0.29 on its copy)
+        # (lever: 0.26 mm half-width on the part itself, 0.29 on its copy), with its
+        # defaults there (scaled, 0.1 mm of margin on a part of seed 20261213 at 1/5 size
+        # left the NLP no design with a target) and the caller's lengths scaled
         t_start = time.perf_counter()
-        res = optimize_design(model, n_theta=n_theta, margin_mm=f * margin_mm,
-                              window_slack_mm=f * window_slack_mm, max_refine=max_refine,
+        res = optimize_design(model, n_theta=n_theta,
+                              margin_mm=None if margin_mm is None else f * margin_mm,
+                              window_slack_mm=None if window_slack_mm is None
+                              else f * window_slack_mm, max_refine=max_refine,
                               keep_candidates=keep_candidates, polish=polish, seed_k=seed_k,
                               target_mm=None if target_mm is None else f * target_mm,
                               progress=progress)
@@ -722,6 +737,8 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float = 0
             return back
         # the part's own certificate rejects the copy's design (round-off at a bound):
         # optimise the part itself
+    margin_mm = MARGIN_MM if margin_mm is None else float(margin_mm)
+    window_slack_mm = WINDOW_SLACK_MM if window_slack_mm is None else float(window_slack_mm)
     target = math.inf if target_mm is None else float(target_mm)
     t_start = time.perf_counter()
     second = None

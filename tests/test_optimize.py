@@ -448,6 +448,23 @@ def test_random_part_race(i):
         assert o_hw >= s_hw - 0.02, f"part {i}: optimised {o_hw} mm, sampled {s_hw} mm"
 
 
+@pytest.mark.parametrize("i", [1, 3, 17, 28])
+def test_random_part_race_on_small_parts(i):
+    """Four parts of the race scaled by 1/5 (char_length 9-10 mm; the judge and the
+    optimiser work on copies scaled up by 5): the optimiser at least the sampler at k = 6,
+    to two lattice steps of the part at full size.  All 30 passed when measured; these
+    are the three closest and part 1, where the NLP found nothing while the copy got the
+    defaults scaled by 5 (0.1 mm of margin)."""
+    from gripalign_opt._random import random_part_race
+
+    _, s_ok, s_hw, o_ok, o_hw, msg = random_part_race(RACE_SEED, i, k=6, cap_mm=0.2 * RACE_CAP_MM,
+                                                       scale=0.2)
+    if s_ok:
+        assert o_ok, f"part {i}: the sampler found designs, the optimiser: {msg}"
+    if s_ok and o_ok:
+        assert o_hw >= s_hw - 0.004, f"part {i}: optimised {o_hw} mm, sampled {s_hw} mm"
+
+
 def test_random_race_has_teeth():
     """Most parts of the race have sampled designs, so the race compares designs."""
     from gripalign_opt._random import random_problem
