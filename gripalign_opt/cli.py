@@ -250,6 +250,7 @@ def _workers(args: argparse.Namespace) -> int | None:
 def _cmd_design(args: argparse.Namespace) -> int:
     if args.method == "sample":
         return _cmd_sample(args)
+    from .offset import MODEL_LENGTH_MM
     from .optimize import optimize_design
     from .problem import load_problem
     from .sampler import sample_designs
@@ -288,6 +289,9 @@ def _cmd_design(args: argparse.Namespace) -> int:
           f"{st.polish_s:.2f} s, +{st.polish_gain_mm:.3f} mm; second start {st.seed_s:.2f} s "
           f"beside them, {st.seed_wait_s:.2f} s waited for)")
     _print_design(res.design)
+    if st.model_scale > 1:
+        print(f"  judged and optimised on the part scaled by {st.model_scale} (below the "
+              f"model's {MODEL_LENGTH_MM:g} mm); the lengths here are the part's")
     if st.start != "NLP":
         print(f"  start: the best design of the {st.start.replace('k=', 'at k = ')}, "
               "polished (it beat the NLP's start)")

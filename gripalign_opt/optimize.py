@@ -77,6 +77,9 @@ class OptimizeStats:
     #: of ``seed_s``, the time the caller waited for the second start (the rest ran beside
     #: the NLP and the polish, in a helper process or on a thread: :mod:`._worker`)
     seed_wait_s: float = 0.0
+    #: the judge's scale of the part (``offset._model``): above 1, the design was optimised
+    #: on the part scaled up by it, and brought back
+    model_scale: int = 1
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -764,7 +767,7 @@ def _scaled_back(problem: Problem, res: OptimizeResult, f: int, t_start: float
     by ``f``, every design rebuilt on the part and certified there (the judge).  None when
     the returned design fails that certificate."""
     st = replace(res.stats, margin_mm=res.stats.margin_mm / f,
-                 polish_gain_mm=res.stats.polish_gain_mm / f)
+                 polish_gain_mm=res.stats.polish_gain_mm / f, model_scale=f)
     q = res.nlp_solution
     q = None if q is None else replace(q, heights=q.heights / f, s=q.s / f)
 

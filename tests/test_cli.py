@@ -336,6 +336,19 @@ def test_design_optimize_table_output_and_json(tmp_path, capsys, reuse_optimize)
     assert res["design"]["certificate"]["half_width_mm"] >= 0.3
 
 
+def test_design_of_a_small_part_says_it_was_scaled(tmp_path, capsys):
+    """lever (char_length 14.5 mm) is judged and optimised on its copy scaled by 3: the
+    table says so, and the design file it writes is of lever itself (check agrees)."""
+    out = tmp_path / "lever.json"
+    assert cli.main(["design", "lever", "--no-progress", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "on the part scaled by 3" in text and "certified VALID" in text
+    data = json.loads(out.read_text())
+    assert max(data["heights"].values()) < 25.0   # lever's tips, not the copy's (3x)
+    assert cli.main(["check", str(out)]) == 0
+    assert "VALID" in capsys.readouterr().out
+
+
 def test_design_both_compare_and_map(capsys, reuse_optimize):
     assert cli.main(["design", "--method", "both", "--k", "3", "--no-progress"]) == 0
     text = capsys.readouterr().out
