@@ -648,3 +648,39 @@ def test_above_zero_the_model_agrees_with_the_simulation_after_the_jaw_mate_leav
     p = load_problem("fig11")
     m = offset_response(p, Design.from_heights(p, *heights), delta)
     assert m.aligned, m
+
+
+def test_mujoco_multi_contact_abort_is_rerun_single_contact():
+    """MuJoCo 4 (multiccd on by default) aborts a step on this random part's design ("4
+    contacts, expected at most 2 from pairMaxContact", a capsule tip on the mesh) at every
+    offset tried: ``simulate`` runs such a trial again without multi-contact, and the
+    result agrees with pymunk's."""
+    from gripalign_opt.problem import Problem
+    from gripalign_opt.sim._mujoco import MujocoWorld, multiccd_abort
+    from gripalign_opt.sim._scene import build_scene
+
+    p = Problem.from_spec({
+        "vertices": [[47.14291617193848, 0.0], [66.02610696629019, 53.12359259404052],
+                     [-5.933978323005864, 54.651076478577735],
+                     [-22.114796579041613, 54.91488148513061],
+                     [-21.22601287879768, 51.11994195310826], [0.0, 0.0]],
+        "com": [21.25998749640188, 30.107304643939482], "theta_d_deg": 26.205737074670957,
+        "alpha_s_max_deg": 13.419461362341465,
+        "alpha_t_deg": [1.8028754084309517, 1.9663923977212372],
+        "clearance": 1.1709185013447894, "resting_edge": 6, "name": "part"})
+    d = Design.from_heights(p, 51.801087150493814, 4.655107880427327, 39.87312380402237,
+                            69.78820916325422)
+    mu_t = p.friction.mu_t_min
+    # the abort itself, with multi-contact on (MuJoCo 4.0.1): the reason for the rerun; a
+    # MuJoCo that no longer aborts here needs no rerun, and any other error is a failure
+    scene = build_scene(p, d, offset_mm=0.0, mu_s=0.0, mu_t=mu_t, tip_radius=0.5,
+                        thickness=10.0, density=2.7e-3, force_weights=p.jaw_force_weights,
+                        speed=10.0)
+    try:
+        MujocoWorld(scene).step(20_000)
+    except Exception as exc:  # noqa: BLE001  (MuJoCo's FatalError, by name)
+        assert multiccd_abort(exc), exc
+    r = simulate(p, d, engine="mujoco", mu_s=0.0, mu_t=mu_t)
+    q = simulate(p, d, engine="pymunk", mu_s=0.0, mu_t=mu_t)
+    assert r.outcome == q.outcome == "success", (r, q)
+    assert r.final_theta_deg == pytest.approx(q.final_theta_deg, abs=0.5)

@@ -22,7 +22,8 @@ import numpy as np
 from ._scene import G_MM_S2, Scene
 
 
-def _xml(scene: Scene, *, dt: float, thickness: float, solref: float, impratio: float) -> str:
+def _xml(scene: Scene, *, dt: float, thickness: float, solref: float, impratio: float,
+         multiccd: bool = True) -> str:
     V = scene.vertices - scene.com
     h = thickness / 2
     verts = " ".join(f"{x:.9g} {y:.9g} {z:.9g}" for x, z in V for y in (-h, h))
@@ -59,7 +60,9 @@ def _xml(scene: Scene, *, dt: float, thickness: float, solref: float, impratio: 
 <mujoco model="gripalign">
   <compiler inertiafromgeom="false" angle="radian"/>
   <option timestep="{dt:g}" gravity="0 0 {-G_MM_S2:g}" cone="elliptic" impratio="{impratio:g}"
-          integrator="implicitfast" iterations="100" tolerance="1e-12" noslip_iterations="0"/>
+          integrator="implicitfast" iterations="100" tolerance="1e-12" noslip_iterations="0">
+    {'' if multiccd else '<flag multiccd="disable"/>'}
+  </option>
   <asset><mesh name="part" vertex="{verts}"/></asset>
   <worldbody>
     <geom name="table" type="plane" size="5000 5000 1" contype="0" conaffinity="0"/>
@@ -95,13 +98,14 @@ class MujocoWorld:
 
     def __init__(self, scene: Scene, *, dt: float = 2e-4, thickness: float = 10.0,
                  solref: float = 2e-3, impratio: float = 10.0, jaw_drive: bool = True,
-                 synchronized: bool = True):
+                 synchronized: bool = True, multiccd: bool = True):
         import mujoco
 
         self._mj = mujoco
         self.scene = scene
         self.dt = dt
-        xml = _xml(scene, dt=dt, thickness=thickness, solref=solref, impratio=impratio)
+        xml = _xml(scene, dt=dt, thickness=thickness, solref=solref, impratio=impratio,
+                   multiccd=multiccd)
         if not synchronized:
             xml = xml.split("<equality>")[0] + xml.split("</equality>")[1]
         self.xml = xml
@@ -175,3 +179,10 @@ class MujocoWorld:
             key = self._geom_role.get(other, "table")
             out[key] = out.get(key, 0.0) + fw[[0, 2]]
         return out
+
+
+def multiccd_abort(exc: BaseException) -> bool:
+    """Whether ``exc`` is MuJoCo's multi-contact collision aborting a step (MuJoCo 4.0.1,
+    where multiccd is on by default: "collision function returned 4 contacts, expected at
+    most 2 from pairMaxContact", on a capsule tip against the part's mesh)."""
+    return type(exc).__name__ == "FatalError" and "pairMaxContact" in str(exc)

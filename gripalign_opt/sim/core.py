@@ -217,9 +217,21 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
                         force_weights=force_weights, speed=speed,
                         # a yawed pin meets the prism's corner early: start the jaws wider
                         **({"gap_left": 2.0, "gap_right": 4.0} if engine == "mujoco3d" else {}))
-    world = make_world(engine, scene, **(engine_options or {}))
-    return run_trial(world, scene, problem, offset_mm=float(offset_mm), lift_mm=lift_mm,
-                     record=trajectory)
+    opts = dict(engine_options or {})
+    try:
+        return run_trial(make_world(engine, scene, **opts), scene, problem,
+                         offset_mm=float(offset_mm), lift_mm=lift_mm, record=trajectory)
+    except Exception as exc:
+        if engine != "mujoco" or opts.get("multiccd") is False:
+            raise
+        from ._mujoco import multiccd_abort
+
+        if not multiccd_abort(exc):
+            raise
+    # MuJoCo's multi-contact collision aborted a step: the trial again, single-contact
+    # (a random part's design crashed at every offset and friction tried, 0 and +1.19 mm)
+    return run_trial(make_world(engine, scene, **dict(opts, multiccd=False)), scene, problem,
+                     offset_mm=float(offset_mm), lift_mm=lift_mm, record=trajectory)
 
 
 def run_trial(world, scene: Scene, problem: Problem, *, offset_mm: float = 0.0,
