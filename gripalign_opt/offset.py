@@ -895,12 +895,16 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
     lv_mate = (why1 == mate) & (k1 < k2)
     ki = np.minimum(k1, last)
     # F's jaw-mate leaves: the part turns on, pushed by F and the other jaw's driving tip
-    # D', until the other fixturing tip F2 catches it.  It rises meanwhile (by how much is
-    # dynamics the model leaves out), so it is taken as caught only if F2 meets it at the
-    # shift where the mate left, within tol: a conservative test
+    # D', until the other fixturing tip F2 catches it, at the shift where the mate left
+    # (the rise meanwhile is inertia, left out: conservative) and at any angle of the grid.
+    # Past tol the catch counts only if path 2 then ends in the pocket: the simulation
+    # turns the part past tol and back (a sampled fig11 design at +1.325 mm: to 27.2-27.5
+    # deg, tol ending at 27), but where path 2 stalls near tol after such a catch it can
+    # stall further out than the model (near_theta_c at +1.0 mm, mu_t_max: both engines)
     top = problem.theta_d + problem.orientation_tolerance
     dD = np.where(fB, dAp, dA)
-    catch = lv_mate & (thF2[rows, ki] <= top)
+    catch = lv_mate & np.isfinite(thF2[rows, ki])
+    over = thF2[rows, ki] > top
     code = np.full(M, _CODE[ALIGNED])
     final = thF[rows, last]
     at = np.full(M, K)                        # path index where the motion ends
@@ -944,6 +948,8 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
         r2 = np.arange(c.size)
         code[c] = np.where(why2 < 0, _CODE[ALIGNED],
                            np.where(why2 >= 3, _CODE["jammed early"], other_code[c]))
+        # caught past tol, then stopped on path 2: not trusted (above)
+        code[c] = np.where(over[c] & (why2 >= 3), leave_code[c], code[c])
         weak[c] = why2 == 4
         at[c] = np.where(why2 < 0, K, k1[c] + kk2)
         final[c] = th2[r2, np.minimum(kk2, l2)]

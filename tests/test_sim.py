@@ -684,3 +684,42 @@ def test_mujoco_multi_contact_abort_is_rerun_single_contact():
     q = simulate(p, d, engine="pymunk", mu_s=0.0, mu_t=mu_t)
     assert r.outcome == q.outcome == "success", (r, q)
     assert r.final_theta_deg == pytest.approx(q.final_theta_deg, abs=0.5)
+
+
+# 5d's catch past tol (formulations/offset_response.md, item 5d): a sampled fig11 design
+# whose top end went from +0.725 to +6.495 mm with it, at +3.61 mm; and the near_theta_c
+# design where a catch past tol followed by a stall on path 2 is not trusted
+_PAST_TOL_CATCH = ("fig11", (89.70041763779423, 3.3583357158305915, 28.763847636258575,
+                             77.33469357847645), 3.61)
+_PAST_TOL_STALL = ("near_theta_c", (63.20051885040507, 3.2334640568279376, 56.29872605742386,
+                                    75.53381236166486), 1.055)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_catch_past_tol_that_ends_in_the_pocket_is_aligned_in_both(engine):
+    """The model says aligned (strict), and the engine ends in the four-tip pocket at every
+    corner of the friction box."""
+    name, heights, delta = _PAST_TOL_CATCH
+    p = load_problem(name)
+    d = Design.from_heights(p, *heights)
+    m = offset_response(p, d, delta)
+    assert m.aligned and m.strict, m
+    f = p.friction
+    for mu_s in (0.0, f.mu_s_max):
+        for mu_t in (f.mu_t_min, f.mu_t_max):
+            r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=mu_s, mu_t=mu_t)
+            assert len(r.lifted_contacts) == 4, (mu_s, mu_t, r)
+            assert r.lifted_theta_deg == pytest.approx(p.theta_d_deg, abs=0.1), r
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_catch_past_tol_then_a_stall_is_not_trusted(engine):
+    """The model says not aligned, and at mu_t_max the engine ends outside the tolerance
+    (27.6-27.9 deg; theta_d + tol = 27.5), where the model's path 2 would have stalled at
+    26.95 deg."""
+    name, heights, delta = _PAST_TOL_STALL
+    p = load_problem(name)
+    d = Design.from_heights(p, *heights)
+    assert not offset_response(p, d, delta).aligned
+    r = simulate(p, d, engine=engine, offset_mm=delta, mu_s=0.0, mu_t=p.friction.mu_t_max)
+    assert not r.success and not r.lifted_within_tolerance, r
