@@ -766,8 +766,6 @@ def _scaled_back(problem: Problem, res: OptimizeResult, f: int, t_start: float
     """``res``, found on ``problem`` scaled by ``f``, for ``problem`` itself: lengths divided
     by ``f``, every design rebuilt on the part and certified there (the judge).  None when
     the returned design fails that certificate."""
-    st = replace(res.stats, margin_mm=res.stats.margin_mm / f,
-                 polish_gain_mm=res.stats.polish_gain_mm / f, model_scale=f)
     q = res.nlp_solution
     q = None if q is None else replace(q, heights=q.heights / f, s=q.s / f)
 
@@ -782,7 +780,9 @@ def _scaled_back(problem: Problem, res: OptimizeResult, f: int, t_start: float
         if design is None:
             return None
     cands = tuple(c for c in (back(d, True) for d in res.candidates) if c is not None)
-    st = replace(st, time_s=time.perf_counter() - t_start)
+    st = replace(res.stats, margin_mm=res.stats.margin_mm / f,
+                 polish_gain_mm=res.stats.polish_gain_mm / f, model_scale=f,
+                 time_s=time.perf_counter() - t_start)
     return replace(res, design=design, s_nlp_mm=res.s_nlp_mm / f, stats=st, candidates=cands,
                    nlp_solution=q)
 
