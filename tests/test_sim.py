@@ -650,14 +650,8 @@ def test_above_zero_the_model_agrees_with_the_simulation_after_the_jaw_mate_leav
     assert m.aligned, m
 
 
-def test_mujoco_multi_contact_abort_is_rerun_single_contact():
-    """MuJoCo 4 (multiccd on by default) aborts a step on this random part's design ("4
-    contacts, expected at most 2 from pairMaxContact", a capsule tip on the mesh) at every
-    offset tried: ``simulate`` runs such a trial again without multi-contact, and the
-    result agrees with pymunk's."""
+def _crash_part():
     from gripalign_opt.problem import Problem
-    from gripalign_opt.sim._mujoco import MujocoWorld, multiccd_abort
-    from gripalign_opt.sim._scene import build_scene
 
     p = Problem.from_spec({
         "vertices": [[47.14291617193848, 0.0], [66.02610696629019, 53.12359259404052],
@@ -670,6 +664,19 @@ def test_mujoco_multi_contact_abort_is_rerun_single_contact():
         "clearance": 1.1709185013447894, "resting_edge": 6, "name": "part"})
     d = Design.from_heights(p, 51.801087150493814, 4.655107880427327, 39.87312380402237,
                             69.78820916325422)
+    return p, d
+
+
+def test_mujoco_multi_contact_on_a_random_part_agrees_with_pymunk():
+    """This random part's design, with MuJoCo's multi-contact on (its default since 4):
+    4.0.1 aborts a step ("4 contacts, expected at most 2 from pairMaxContact", a capsule tip
+    on the mesh) and ``simulate`` reruns it single-contact; 4.2 runs, but the pins chatter
+    (0.02 deg, 0.01 mm) and a stall judged on velocities never came.  Either way the
+    outcome agrees with pymunk's."""
+    from gripalign_opt.sim._mujoco import MujocoWorld, multiccd_abort
+    from gripalign_opt.sim._scene import build_scene
+
+    p, d = _crash_part()
     mu_t = p.friction.mu_t_min
     # the abort itself, with multi-contact on (MuJoCo 4.0.1): the reason for the rerun; a
     # MuJoCo that no longer aborts here needs no rerun, and any other error is a failure
@@ -684,6 +691,34 @@ def test_mujoco_multi_contact_abort_is_rerun_single_contact():
     q = simulate(p, d, engine="pymunk", mu_s=0.0, mu_t=mu_t)
     assert r.outcome == q.outcome == "success", (r, q)
     assert r.final_theta_deg == pytest.approx(q.final_theta_deg, abs=0.5)
+
+
+def test_a_multi_contact_abort_is_rerun_single_contact(monkeypatch):
+    """Where MuJoCo aborts a multi-contact step (as 4.0.1 does on the part above), the
+    trial runs again single-contact and gives that run's result; other errors propagate."""
+    from gripalign_opt.sim import _mujoco
+
+    class FatalError(Exception):   # MuJoCo's, by name
+        pass
+
+    p, d = _crash_part()
+    mu_t = p.friction.mu_t_min
+    single = simulate(p, d, engine="mujoco", mu_s=0.0, mu_t=mu_t,
+                      engine_options={"multiccd": False})
+    step = _mujoco.MujocoWorld.step
+
+    def aborting(self, n=1):
+        if 'multiccd="disable"' not in self.xml:
+            raise FatalError("mj_collision: 4 contacts, expected at most 2 from pairMaxContact")
+        return step(self, n)
+
+    monkeypatch.setattr(_mujoco.MujocoWorld, "step", aborting)
+    r = simulate(p, d, engine="mujoco", mu_s=0.0, mu_t=mu_t)
+    assert (r.outcome, r.final_theta_deg) == (single.outcome, single.final_theta_deg)
+    monkeypatch.setattr(_mujoco.MujocoWorld, "step",
+                        lambda self, n=1: (_ for _ in ()).throw(FatalError("other")))
+    with pytest.raises(FatalError):
+        simulate(p, d, engine="mujoco", mu_s=0.0, mu_t=mu_t)
 
 
 # 5d's catch past tol (formulations/offset_response.md, item 5d): a sampled fig11 design

@@ -7,6 +7,7 @@ Engine-neutral: the engines (``_pymunk``, ``_mujoco``) build a world from a
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -218,9 +219,13 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
                         # a yawed pin meets the prism's corner early: start the jaws wider
                         **({"gap_left": 2.0, "gap_right": 4.0} if engine == "mujoco3d" else {}))
     opts = dict(engine_options or {})
-    try:
-        return run_trial(make_world(engine, scene, **opts), scene, problem,
+
+    def trial(**more) -> SimResult:
+        return run_trial(make_world(engine, scene, **dict(opts, **more)), scene, problem,
                          offset_mm=float(offset_mm), lift_mm=lift_mm, record=trajectory)
+
+    try:
+        return trial()
     except Exception as exc:
         if engine != "mujoco" or opts.get("multiccd") is False:
             raise
@@ -230,8 +235,7 @@ def simulate(problem: Problem, design: Design, *, offset_mm: float = 0.0,
             raise
     # MuJoCo's multi-contact collision aborted a step: the trial again, single-contact
     # (a random part's design crashed at every offset and friction tried, 0 and +1.19 mm)
-    return run_trial(make_world(engine, scene, **dict(opts, multiccd=False)), scene, problem,
-                     offset_mm=float(offset_mm), lift_mm=lift_mm, record=trajectory)
+    return trial(multiccd=False)
 
 
 def run_trial(world, scene: Scene, problem: Problem, *, offset_mm: float = 0.0,
@@ -253,20 +257,26 @@ def run_trial(world, scene: Scene, problem: Problem, *, offset_mm: float = 0.0,
 
     s = world.state()
     log(s)
-    quiet, th_max, stall_t = 0.0, 0.0, None
-    v_eps = 0.02 * scene.speed
+    th_max, stall_t = 0.0, None
+    # stalled: over the last stall_s the jaws and the part stayed within what creeping at
+    # 2 % of the closing speed (0.3 deg/s) would cover.  A range, not the velocities: MuJoCo
+    # 4.2's multi-contact pins chatter (0.02 deg, 0.01 mm) and never read still
+    n_quiet = max(1, int(math.ceil(stall_s / (chunk * world.dt))))
+    reach = 0.02 * scene.speed * n_quiet * chunk * world.dt
+    turn = math.radians(0.3) * n_quiet * chunk * world.dt
+    recent: deque = deque(maxlen=n_quiet + 1)
     while world.time < t_close:
         world.step(chunk)
         s = world.state()
         log(s)
         th_max = max(th_max, s["angle"])
-        still = (max(abs(v) for v in s["jaw_v"].values()) < v_eps
-                 and abs(s["omega"]) < math.radians(0.3)
-                 and float(np.hypot(*s["vel"])) < v_eps)
-        quiet = quiet + chunk * world.dt if still else 0.0
-        if quiet >= stall_s:
-            stall_t = s["t"] - quiet
-            break
+        recent.append((*s["jaw_x"].values(), *s["pos"], s["angle"]))
+        if len(recent) == recent.maxlen:
+            span = np.ptp(np.array(recent), axis=0)
+            if (span[:-3].max() < reach and float(np.hypot(*span[-3:-1])) < reach
+                    and span[-1] < turn):
+                stall_t = s["t"] - n_quiet * chunk * world.dt
+                break
         if not np.all(np.isfinite(s["pos"])) or abs(s["pos"][0] - scene.com[0]) > 5 * width:
             break
     theta = math.degrees(s["angle"])
