@@ -415,6 +415,11 @@ POLISH_SWEEPS = 3
 #: "Where the low end comes from"), and a single height's move can cross a cliff of the
 #: window that the jaw's move keeps clear of.
 _JAWS = (np.array([1.0, 0.0, 1.0, 0.0]), np.array([0.0, 1.0, 0.0, 1.0]))
+#: Each round also tries this many random directions of the step's length (a seeded draw:
+#: the search is deterministic).  The window's best moves change three or four heights at
+#: once: on fig11 the pattern alone stopped at 1.430 mm, where (93.598, 1.502, 22.646,
+#: 101.649) mm has 1.440 (formulations/robust_design.md, "Polish").
+POLISH_RANDOM = 32
 
 
 def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | None = None,
@@ -436,7 +441,8 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     ``target_mm``: stop once the half-width reaches it.
     """
     w = design.certificate.offset_window_mm if window is None else window
-    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds, target_mm)
+    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds, target_mm,
+                                 n_random=POLISH_RANDOM)
     return _certified(problem, design, best, rounds, max(0.0, min(-w[0], w[1])))
 
 
@@ -456,20 +462,50 @@ def _rank(cert: Certificate, half_width_mm: float | None = None) -> tuple[float,
 
 def _search(problem: Problem, design: Design, window: tuple[float, float],
             steps: tuple[float, ...], max_rounds: int, target_mm: float = math.inf,
-            stop: threading.Event | None = None
+            stop: threading.Event | None = None, n_random: int = 0
             ) -> tuple[Design, int, float, tuple[float, float]]:
     """The polish's pattern search from a valid design with the given window (mm).
     The windows of a round are scanned only a little beyond the best half-width (enough
-    to rank them) and never beyond ``target_mm``, where the search stops.  Returns the
-    best design (certified without a window), the number of improving rounds, its
-    half-width and window as scanned (mm).  ``stop``: set, a round's window engine raises
-    ``_Stopped`` at its next block."""
+    to rank them) and never beyond ``target_mm``, where the search stops.  Where the
+    pattern's moves find nothing better, ``n_random`` random directions of the step's
+    length are tried before the step counts as failed (a fixed seed: deterministic).
+    Returns the best design (certified without a window), the number of improving
+    rounds, its half-width and window as scanned (mm).  ``stop``: set, a round's window
+    engine raises ``_Stopped`` at its next block."""
     best, c0 = design, design.certificate
     lo, hi = window
     best_key = _rank(c0, max(0.0, min(-lo, hi)))
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
     stale = 0   # steps in a row that found nothing better from the current heights
+    rng = np.random.default_rng(0)
+
+    def winner(moves: list[np.ndarray]):
+        H = x[None, :] + np.array(moves)
+        O, on = _jaw_offsets(problem, H)
+        H, O = H[on], O[on]     # a height off the part: not a candidate
+        # one window engine for the batch's questions: they share its caches (its
+        # verdicts do not depend on the batch).  A window wider than the best is aligned
+        # just beyond both of its ends: two offset responses rule most candidates out, so
+        # only the others are built and judged at nominal (the same set as judging all
+        # first: a candidate counts only if both hold)
+        eng = _engine_arrays(problem, H, O, np.ones(len(H), dtype=bool))
+        eng.stop = stop
+        rows = np.flatnonzero(eng.aligned_both_ways(int(round(best_key[0] / LATTICE_MM)) + 1))
+        cands = {int(i): Design.from_heights(problem, *H[i], method="optimize") for i in rows}
+        certs = dict(zip(cands, certify_many(problem, list(cands.values()), window=False)))
+        rows = np.array([i for i in rows if certs[i].valid], dtype=int)
+        if not rows.size:
+            return None
+        cap = _scan_cap(best_key[0], target_mm)
+        hws = eng.half_widths(cap, rows, top=True)
+        keys = {int(i): _rank(certs[i], float(hws[i])) for i in rows}
+        j = max(keys, key=lambda i: keys[i])
+        if not keys[j][0] > best_key[0] + 1e-9:
+            return None
+        wl, wh = eng.windows(cap, np.array([j]))  # the winner's ends
+        return cands[j].with_certificate(certs[j]), keys[j], (float(wl[j]), float(wh[j]))
+
     for h in itertools.islice(itertools.cycle(steps), POLISH_SWEEPS * len(steps)):
         if stale == len(steps) or best_key[0] >= target_mm:
             break   # every step failed from here: another sweep would repeat them
@@ -479,33 +515,13 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             moves = [np.full(4, 0.5 * (lo + hi))] if abs(lo + hi) > 0.02 else []
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
             moves += [sg * h * v for v in _JAWS for sg in (1.0, -1.0)]
-            H = x[None, :] + np.array(moves)
-            O, on = _jaw_offsets(problem, H)
-            H, O = H[on], O[on]     # a height off the part: not a candidate
-            # one window engine for the round's questions: they share its caches (its
-            # verdicts do not depend on the batch).  A window wider than the best is
-            # aligned just beyond both of its ends: two offset responses rule most
-            # candidates out, so only the others are built and judged at nominal (the same
-            # set as judging all first: a candidate counts only if both hold)
-            eng = _engine_arrays(problem, H, O, np.ones(len(H), dtype=bool))
-            eng.stop = stop
-            rows = np.flatnonzero(eng.aligned_both_ways(int(round(best_key[0] / LATTICE_MM))
-                                                        + 1))
-            cands = {int(i): Design.from_heights(problem, *H[i], method="optimize")
-                     for i in rows}
-            certs = dict(zip(cands, certify_many(problem, list(cands.values()), window=False)))
-            rows = np.array([i for i in rows if certs[i].valid], dtype=int)
-            if not rows.size:
+            won = winner(moves)
+            if won is None and n_random:
+                u = rng.normal(size=(n_random, 4))
+                won = winner(list(h * u / np.linalg.norm(u, axis=1, keepdims=True)))
+            if won is None:
                 break
-            cap = _scan_cap(best_key[0], target_mm)
-            hws = eng.half_widths(cap, rows, top=True)
-            keys = {int(i): _rank(certs[i], float(hws[i])) for i in rows}
-            j = max(keys, key=lambda i: keys[i])
-            if not keys[j][0] > best_key[0] + 1e-9:
-                break
-            wl, wh = eng.windows(cap, np.array([j]))  # the winner's ends
-            best, best_key, (lo, hi) = cands[j].with_certificate(certs[j]), keys[j], \
-                (float(wl[j]), float(wh[j]))
+            best, best_key, (lo, hi) = won
             x = np.array(best.arrays()[0], dtype=float)
             rounds += 1
             stale = 0
