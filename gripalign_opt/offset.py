@@ -1628,8 +1628,12 @@ class _WindowEngine:
     def aligned_both_ways(self, j: int) -> np.ndarray:
         """Whether each design is aligned at both lattice offsets ``+-j``, bool (N,)."""
         N = self.H0.shape[0]
-        al = self.aligned(np.repeat(np.arange(N), 2), np.tile(np.array([-j, j]), N))
-        return al.reshape(N, 2).all(axis=1)
+        # the low end first: its responses are cheaper (no path above 0), and a design
+        # that fails there needs no response above 0
+        ok = self.aligned(np.arange(N), np.full(N, -j))
+        rows = np.flatnonzero(ok)
+        ok[rows] = self.aligned(rows, np.full(rows.size, j))
+        return ok
 
     def half_widths(self, max_mm: float, rows: np.ndarray | None = None, *,
                     top: bool = False, progress: Callable[[float], object] | None = None
