@@ -326,7 +326,7 @@ def _run_child(spec: dict[str, Any], timeout: float | None) -> dict[str, Any]:
 # --------------------------------------------------------------------------- the benchmark
 
 def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
-               out: TextIO = sys.stdout) -> dict[str, Any]:
+               match_ks: Sequence[int] = (), out: TextIO = sys.stdout) -> dict[str, Any]:
     """Benchmark the exhaustive sampler; print a report and return its numbers.
 
     Parameters
@@ -337,6 +337,11 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     ks : sequence of int
         Sample points per edge for the scaling runs on fig11; the largest is also run on
         many_vertices.
+    match_ks : sequence of int
+        More k for part 4 only: the sampler ranked on fig11 at each (a fresh subprocess,
+        as in part 2), so that the speed-up at equal quality comes from this run where the
+        sampler needs a large k to match the optimiser (fig11: k = 80, about 100 s and
+        5 GB on 2 cores).
     out : text stream
         Where the report goes.
 
@@ -357,6 +362,9 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         ks = (3, 5)
     if not ks or min(ks) < 1:
         raise ValueError(f"ks: need whole numbers >= 1, got {ks!r}")
+    match_ks = tuple(sorted({int(k) for k in match_ks} - set(ks)))
+    if match_ks and min(match_ks) < 1:
+        raise ValueError(f"match_ks: need whole numbers >= 1, got {match_ks!r}")
     k_ratio = 5 if quick else 10
     reps_fast = 2 if quick else 3
     k_n = 3 if quick else 8
@@ -665,31 +673,40 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
         f"{st.lp_s:.2f} s, certificate {st.certify_s:.2f} s, polish {st.polish_s:.2f} s, "
         f"second start {st.seed_s:.2f} s beside them, {st.seed_wait_s:.2f} s waited for; "
         f"{st.starts} starts; returned: {st.start}'s)")
+    ranked = [(r["k"], r.get("best_half_width_mm") or 0.0, r["t_rank"]["total"])
+              for r in scaling if r.get("part") == "fig11" and r.get("ranked")]
+    for k in match_ks:
+        m = _run_child({"part": "fig11", "k": k, "rank": True, "as_limit_bytes": as_limit},
+                       timeout=3600)
+        if "error" in m:
+            say(f"  fig11 k={k} (rank=True, for equal quality): {m['error']}")
+            continue
+        ranked.append((k, m["best_half_width_mm"] or 0.0, m["t"]["total"]))
+        say(f"  fig11 k={k} (rank=True, for equal quality): {m['stats']['solutions']} "
+            f"solutions, peak RSS {m['peak_mb'] / 1024:.1f} GB")
     rows_o = []
     equal = None
-    for r in scaling:
-        if r.get("part") != "fig11" or not r.get("ranked"):
-            continue
-        hs = r.get("best_half_width_mm") or 0.0
-        ts = r["t_rank"]["total"]
-        rows_o.append([r["k"], hs, ts, hw / hs if hs else "-", ts / t_opt, ts / t_cold])
+    for k, hs, ts in sorted(ranked):
+        rows_o.append([k, hs, ts, hw / hs if hs else "-", ts / t_opt, ts / t_cold])
         if equal is None and hs >= hw - 1e-9:
-            equal = (r["k"], ts)
+            equal = (k, ts)
     _table(out, ["sampler k", "best half-width mm", "time s", "optimised / sampled width",
                  "time / optimiser (repeat)", "time / optimiser (first)"], rows_o)
     if equal is not None:
         say(f"  equal quality: the sampler first reaches the optimiser's half-width at k = "
-            f"{equal[0]}: {equal[1] / t_opt:.0f}x the optimiser's repeat time")
+            f"{equal[0]} (of the k run here): {equal[1] / t_opt:.0f}x the optimiser's repeat "
+            f"time, {equal[1] / t_cold:.0f}x its first call")
     elif rows_o:
         say(f"  equal quality: the sampler does not reach the optimiser's half-width up to k = "
             f"{rows_o[-1][0]}; the speed-up at equal quality is then more than "
             f"{rows_o[-1][2] / t_opt:.0f}x (repeat calls) / {rows_o[-1][2] / t_cold:.0f}x "
             "(first call)")
-    opt_out = {"half_width_mm": hw, "first_s": t_cold, "repeat_s": t_opt, "rows": rows_o}
+    opt_out = {"half_width_mm": hw, "first_s": t_cold, "repeat_s": t_opt, "rows": rows_o,
+               "equal_k": None if equal is None else equal[0]}
     total = time.perf_counter() - t_start
     say("")
     say(f"total benchmark time: {total:.1f} s")
-    return {"quick": quick, "ks": list(ks), "ratio": ratio, "sets_match": sets_match,
+    return {"quick": quick, "ks": list(ks), "match_ks": list(match_ks), "ratio": ratio, "sets_match": sets_match,
             "scaling": scaling, "growth_k": {"ks": kk, "exponents": growth_k, "local": local},
             "growth_n": {"k": k_n, "rows": rows_n, "exponents": growth_n},
             "optimiser": opt_out, "total_s": total}

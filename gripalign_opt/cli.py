@@ -81,6 +81,9 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmark the sampler (ratios measured in one run)")
     p.add_argument("--quick", action="store_true", help="a short run (small k)")
+    p.add_argument("--match-k", type=int, nargs="+", metavar="K",
+                   help="also rank the sampler on fig11 at these k for the optimiser's "
+                        "equal-quality ratio (fig11 matches at k = 80: ~100 s, 5 GB)")
 
     from .cli_viz import add_parsers as add_viz_parsers  # plot, export
     add_viz_parsers(sub)
@@ -392,7 +395,10 @@ def _cmd_sample(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from .bench import main_bench
 
-    main_bench(quick=args.quick)
+    match_ks = args.match_k or ()
+    if any(k < 1 for k in match_ks):
+        raise GripAlignError(f"--match-k: need whole numbers >= 1, got {args.match_k}")
+    main_bench(quick=args.quick, match_ks=match_ks)
     return 0
 
 

@@ -11,7 +11,7 @@ from gripalign_opt.bench import main_bench, tip_set
 @pytest.mark.heavy
 def test_quick_bench_report_and_numbers():
     buf = io.StringIO()
-    res = main_bench(quick=True, out=buf)
+    res = main_bench(quick=True, match_ks=(6, 5), out=buf)
     text = buf.getvalue()
 
     assert "ratio naive/fast at k = 5 (rank=False)" in text
@@ -22,7 +22,7 @@ def test_quick_bench_report_and_numbers():
 
     assert {"quick", "ks", "ratio", "sets_match", "scaling", "growth_k", "growth_n",
             "total_s"} <= set(res)
-    assert res["quick"] is True and res["ks"] == [3, 5]
+    assert res["quick"] is True and res["ks"] == [3, 5] and res["match_ks"] == [6]
     assert res["sets_match"] is True and res["ratio"]["sets_match"] is True
     assert res["ratio"]["rank_set_match"] is True
     r = res["ratio"]
@@ -55,9 +55,17 @@ def test_quick_bench_report_and_numbers():
     # part 4: the optimiser against the sampler, ratios from the same run
     assert "4. the optimiser against the sampler" in text and "equal quality" in text
     o = res["optimiser"]
-    assert o["half_width_mm"] > 0 and len(o["rows"]) == 2
+    # k = 5 is part 2's; 6 (a match_ks) is ranked for part 4 alone, in its own process
+    assert o["half_width_mm"] > 0 and [r[0] for r in o["rows"]] == [3, 5, 6]
     for k_, hs, ts, wr, *_ in o["rows"]:
         assert math.isclose(wr, o["half_width_mm"] / hs)
+    from gripalign_opt import load_problem, sample_designs
+
+    best6 = sample_designs(load_problem("fig11"), 6, progress=False).best
+    assert o["rows"][2][1] == best6.certificate.half_width_mm
+    assert "fig11 k=6 (rank=True, for equal quality)" in text
+    eq = [k_ for k_, hs, *_ in o["rows"] if hs >= o["half_width_mm"] - 1e-9]
+    assert o["equal_k"] == (eq[0] if eq else None)
 
 
 def test_tip_set_rounds_to_nanometre_scale():

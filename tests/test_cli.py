@@ -204,6 +204,10 @@ def test_check_invalid_design_B_collides_early(capsys, tmp_path):
 
 
 # --------------------------------------------------------------------- bad input
+def test_bad_bench_match_k(capsys):
+    assert_bad_input(*run(capsys, "bench", "--match-k", "80", "0"))
+
+
 def test_bad_unknown_part(capsys):
     code, out, err = run(capsys, "info", "no_such_part")
     assert_bad_input(code, out, err)
