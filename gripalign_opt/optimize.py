@@ -403,7 +403,7 @@ def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br
 
 # ----------------------------------------------------------------------------- main
 #: Steps (mm) of the certified pattern search on the four heights (:func:`_polish`).
-POLISH_STEPS_MM = (0.2, 0.1, 0.05)
+POLISH_STEPS_MM = (0.3, 0.1, 0.05)
 #: A step is repeated while it improves, at most this many times in a sweep of the steps.
 POLISH_ROUNDS = 20
 #: The steps are swept again until each has failed from the current heights, at most this

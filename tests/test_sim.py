@@ -612,10 +612,10 @@ def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engi
 # Above 0, where F's jaw-mate leaves after the first contact and the model's catch rule
 # (offset_response.md item 5, "Known disagreement") says it fails: three fig11 designs, the
 # optimiser's (its heights as input) inside its window, before and since the polish's
-# random directions (holes at +0.905 … +0.920 and +1.035 … +1.045 mm), and one of the
-# sampler's (k = 8) 0.3 mm past the top end that rule sets.
+# random directions and 0.3 mm step (holes at +0.905 … +0.920 and +1.220 … +1.235 mm), and
+# one of the sampler's (k = 8) 0.3 mm past the top end that rule sets.
 _LEAVE_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
-                ((93.52827, 1.60582, 22.83552, 101.77444), 1.04),
+                ((93.49992, 1.50102, 22.89228, 101.53848), 1.23),
                 ((92.2652, 3.3583, 41.0613, 93.8823), 1.325)]
 
 
