@@ -402,7 +402,9 @@ def _lp_design_at(problem: Problem, nlp: HeightsNLP, x: np.ndarray, s: float, br
 
 
 # ----------------------------------------------------------------------------- main
-#: Steps (mm) of the certified pattern search on the four heights (:func:`_polish`).
+#: Steps (mm) of the certified pattern search on the four heights (:func:`_polish`).  With
+#: 0.2 mm first, fig11 stopped at 1.430 mm, a fixed point of the pattern where moves of three
+#: or four heights at once still gain (formulations/robust_design.md, "The coarse step").
 POLISH_STEPS_MM = (0.3, 0.1, 0.05)
 #: A step is repeated while it improves, at most this many times in a sweep of the steps.
 POLISH_ROUNDS = 20
@@ -415,11 +417,6 @@ POLISH_SWEEPS = 3
 #: "Where the low end comes from"), and a single height's move can cross a cliff of the
 #: window that the jaw's move keeps clear of.
 _JAWS = (np.array([1.0, 0.0, 1.0, 0.0]), np.array([0.0, 1.0, 0.0, 1.0]))
-#: Each round also tries this many random directions of the step's length (a seeded draw:
-#: the search is deterministic).  The window's best moves change three or four heights at
-#: once: on fig11 the pattern alone stopped at 1.430 mm, where (93.598, 1.502, 22.646,
-#: 101.649) mm has 1.440 (formulations/robust_design.md, "Polish").
-POLISH_RANDOM = 32
 
 
 def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | None = None,
@@ -441,8 +438,7 @@ def _polish(problem: Problem, design: Design, *, window: tuple[float, float] | N
     ``target_mm``: stop once the half-width reaches it.
     """
     w = design.certificate.offset_window_mm if window is None else window
-    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds, target_mm,
-                                 n_random=POLISH_RANDOM)
+    best, rounds, _, _ = _search(problem, design, w, steps, max_rounds, target_mm)
     return _certified(problem, design, best, rounds, max(0.0, min(-w[0], w[1])))
 
 
@@ -462,23 +458,20 @@ def _rank(cert: Certificate, half_width_mm: float | None = None) -> tuple[float,
 
 def _search(problem: Problem, design: Design, window: tuple[float, float],
             steps: tuple[float, ...], max_rounds: int, target_mm: float = math.inf,
-            stop: threading.Event | None = None, n_random: int = 0
+            stop: threading.Event | None = None
             ) -> tuple[Design, int, float, tuple[float, float]]:
     """The polish's pattern search from a valid design with the given window (mm).
     The windows of a round are scanned only a little beyond the best half-width (enough
-    to rank them) and never beyond ``target_mm``, where the search stops.  Where the
-    pattern's moves find nothing better, ``n_random`` random directions of the step's
-    length are tried before the step counts as failed (a fixed seed: deterministic).
-    Returns the best design (certified without a window), the number of improving
-    rounds, its half-width and window as scanned (mm).  ``stop``: set, a round's window
-    engine raises ``_Stopped`` at its next block."""
+    to rank them) and never beyond ``target_mm``, where the search stops.  Returns the
+    best design (certified without a window), the number of improving rounds, its
+    half-width and window as scanned (mm).  ``stop``: set, a round's window engine raises
+    ``_Stopped`` at its next block."""
     best, c0 = design, design.certificate
     lo, hi = window
     best_key = _rank(c0, max(0.0, min(-lo, hi)))
     x = np.array(design.arrays()[0], dtype=float)
     rounds = 0
     stale = 0   # steps in a row that found nothing better from the current heights
-    rng = np.random.default_rng(0)
 
     def winner(moves: list[np.ndarray]):
         H = x[None, :] + np.array(moves)
@@ -516,9 +509,6 @@ def _search(problem: Problem, design: Design, window: tuple[float, float],
             moves += [sg * h * np.eye(4)[i] for i in range(4) for sg in (1.0, -1.0)]
             moves += [sg * h * v for v in _JAWS for sg in (1.0, -1.0)]
             won = winner(moves)
-            if won is None and n_random:
-                u = rng.normal(size=(n_random, 4))
-                won = winner(list(h * u / np.linalg.norm(u, axis=1, keepdims=True)))
             if won is None:
                 break
             best, best_key, (lo, hi) = won

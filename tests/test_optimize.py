@@ -260,31 +260,23 @@ def test_polish_ends_where_no_step_improves(fig11, opt11):
     returns, no move of any step widens the certified window (with at most 3 improving
     rounds per step it used to stop early: polishing its fig11 design again gained
     0.025 mm)."""
-    from gripalign_opt.optimize import POLISH_RANDOM, POLISH_ROUNDS, POLISH_STEPS_MM, _search
+    from gripalign_opt.optimize import POLISH_ROUNDS, POLISH_STEPS_MM, _search
 
     d = opt11.design
     _, rounds, hw, _ = _search(fig11, d, d.certificate.offset_window_mm, POLISH_STEPS_MM,
-                               POLISH_ROUNDS, n_random=POLISH_RANDOM)
+                               POLISH_ROUNDS)
     assert rounds == 0 and hw == opt11.half_width_mm
 
 
-def test_random_directions_leave_the_patterns_fixed_point(fig11):
-    """fig11's design of the pattern search alone, (93.500, 1.701, 22.892, 101.938) mm with
-    [-1.430, +2.700] mm, is a fixed point of the pattern; the random directions leave it,
-    and the full certificate (the judge, not the search's own scan) confirms the gain."""
-    from gripalign_opt.optimize import POLISH_RANDOM, POLISH_ROUNDS, POLISH_STEPS_MM, _search
-
-    d = Design.from_heights(fig11, 93.49992352, 1.70101666, 22.89228223, 101.93848375)
-    d = d.with_certificate(certify(fig11, d))
-    w = d.certificate.offset_window_mm
-    assert d.certificate.half_width_mm == pytest.approx(1.430)
-    _, rounds, _, _ = _search(fig11, d, w, POLISH_STEPS_MM, POLISH_ROUNDS)
-    assert rounds == 0
-    best, rounds, hw, _ = _search(fig11, d, w, POLISH_STEPS_MM, POLISH_ROUNDS,
-                                  n_random=POLISH_RANDOM)
-    c = certify(fig11, best)
-    assert rounds > 0 and c.valid and c.half_width_mm == pytest.approx(hw)
-    assert c.half_width_mm > d.certificate.half_width_mm + 0.004
+def test_optimum_is_as_wide_as_the_best_sampled_at_k_80(fig11, opt11):
+    """The sampler's best fig11 design at k = 80 (its heights from `sample_designs(fig11,
+    80)`, 93 s and 4 GB, too long for the suite), judged here by the certificate, is no
+    wider than the optimiser's; with a 0.2 mm coarse step the polish stopped one lattice
+    step short (1.430 against 1.435 mm)."""
+    d80 = Design.from_heights(fig11, 93.40512102, 1.44439783, 49.25955989, 101.23675739)
+    c80 = certify(fig11, d80)
+    assert c80.valid and c80.half_width_mm == pytest.approx(1.435)
+    assert opt11.half_width_mm >= c80.half_width_mm - 1e-9
 
 
 def test_optimum_beats_nearby_designs(fig11, opt11_nlp):
