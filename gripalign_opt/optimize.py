@@ -752,10 +752,11 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float | N
     t_start = time.perf_counter()
     second = None
     if polish and seed_k is not None:
-        # the second start does not depend on the NLP, so without a target it runs beside
-        # it once the NLP is built; with one it may not be needed at all
+        # the second start does not depend on the NLP, so without a target it starts now
+        # and runs beside it (fig11's first call: 1.43 s, against 1.62 s when it waited
+        # for the NLP's build); with one it may not be needed at all
         second = Background("gripalign_opt.optimize._second_start", (problem, seed_k, target),
-                            eager=not math.isfinite(target), start=False)
+                            eager=not math.isfinite(target))
     bar = progress_bar(progress, total=4, desc="optimise", unit="step")
     try:
         return _optimize(problem, n_theta, margin_mm, window_slack_mm, max_refine,
@@ -853,10 +854,6 @@ def _optimize(problem: Problem, n_theta: int, margin_mm: float, window_slack_mm:
     for refine in range(max_refine + 1):
         nlp, tb = _nlp_for(problem, nt, mg)
         timers["build"] += tb
-        if second is not None:
-            # only now: the helper's boot (a second Python) would share the two cores with
-            # the build and with cvxpy's import beside it (fig11's first call: 0.2 s)
-            second.start()
         sols: list[tuple[NLPSolution, Branch]] = []
         if refine == 0:
             starts, why = _toppling_starts(problem, nlp, vis)
