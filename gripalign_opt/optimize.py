@@ -753,8 +753,7 @@ def optimize_design(problem: Problem, *, n_theta: int = 29, margin_mm: float | N
     second = None
     if polish and seed_k is not None:
         # the second start does not depend on the NLP, so without a target it starts now
-        # and runs beside it (fig11's first call: 1.43 s, against 1.62 s when it waited
-        # for the NLP's build); with one it may not be needed at all
+        # and runs beside it, the NLP's build included; with one it may not be needed at all
         second = Background("gripalign_opt.optimize._second_start", (problem, seed_k, target),
                             eager=not math.isfinite(target))
     bar = progress_bar(progress, total=4, desc="optimise", unit="step")

@@ -252,6 +252,13 @@ class Problem:
             raise _err("jaw_force_weights", f"must be a finite number > 0 part weights, got {F!r}")
         object.__setattr__(self, "jaw_force_weights", float(F))
 
+    def __getstate__(self) -> dict:
+        # the derived values are left out: a problem pickles alike whatever has been
+        # asked of it, so the helper process (``_worker``) knows it again and keeps its
+        # caches (fig11's repeat calls: 0.05 s)
+        return {k: v for k, v in self.__dict__.items()
+                if not isinstance(getattr(type(self), k, None), cached_property)}
+
     # ------------------------------------------------------------------ derived
     @property
     def n(self) -> int:

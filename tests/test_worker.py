@@ -120,3 +120,19 @@ def test_a_deferred_call_starts_only_when_told(fig11, in_caller):
     # and the helper is free for the next call
     bg = W.Background(FN, (fig11, 3, math.inf), eager=True)
     assert bg.where == "process" and bg.result() is not None
+
+
+def test_a_problem_pickles_alike_whatever_was_asked_of_it():
+    """The helper knows a problem again by its pickle (``_worker._same``), so derived values
+    computed in the caller between two calls must not change it; unpickled, they are
+    computed again, to the same numbers."""
+    import pickle
+
+    p = load_problem("fig11")
+    before = pickle.dumps(p)
+    derived = (p.theta_C, p.char_length, p.rho, tuple(p.lengths))
+    assert pickle.dumps(p) == before
+    q = pickle.loads(before)
+    assert (q.theta_C, q.char_length, q.rho, tuple(q.lengths)) == derived
+    same: dict = {}
+    assert W._same(pickle.loads(before), same) is W._same(pickle.loads(pickle.dumps(p)), same)
