@@ -706,7 +706,8 @@ def main_bench(*, quick: bool = False, ks: Sequence[int] = DEFAULT_KS,
     total = time.perf_counter() - t_start
     say("")
     say(f"total benchmark time: {total:.1f} s")
-    return {"quick": quick, "ks": list(ks), "match_ks": list(match_ks), "ratio": ratio, "sets_match": sets_match,
-            "scaling": scaling, "growth_k": {"ks": kk, "exponents": growth_k, "local": local},
+    return {"quick": quick, "ks": list(ks), "match_ks": list(match_ks), "ratio": ratio,
+            "sets_match": sets_match, "scaling": scaling,
+            "growth_k": {"ks": kk, "exponents": growth_k, "local": local},
             "growth_n": {"k": k_n, "rows": rows_n, "exponents": growth_n},
             "optimiser": opt_out, "total_s": total}
