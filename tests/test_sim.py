@@ -611,8 +611,8 @@ def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engi
 
 # Above 0, where F's jaw-mate leaves after the first contact and the model's catch rule
 # (offset_response.md item 5, "Known disagreement") says it fails: three fig11 designs, the
-# optimiser's (its heights as input) inside its window, before and since the polish's
-# random directions and 0.3 mm step (holes at +0.905 … +0.920 and +1.220 … +1.235 mm), and
+# optimiser's (its heights as input) inside its window, with the polish's first step at
+# 0.2 mm and at 0.3 mm (holes at +0.905 … +0.920 and +1.220 … +1.235 mm), and
 # one of the sampler's (k = 8) 0.3 mm past the top end that rule sets.
 _LEAVE_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
                 ((93.49992, 1.50102, 22.89228, 101.53848), 1.23),
