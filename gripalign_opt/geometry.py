@@ -7,11 +7,9 @@ the canonical frame (mm).  Names follow the paper: ``X_i, Z_i`` rotated vertices
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .problem import Problem
 
@@ -205,25 +203,40 @@ def theta_T(problem: Problem, d_A_prime: float) -> float:
 
 
 def theta_T_many(problem: Problem, d_A_prime: np.ndarray) -> np.ndarray:
-    """:func:`theta_T` for many A' heights (rad): the sign scan on a 721-angle grid is
-    vectorised, the root in the first bracketing interval found by ``brentq``."""
+    """:func:`theta_T` for many A' heights (rad): the sign scan on a 721-angle grid, then
+    bisection in the first bracketing interval, both vectorised over the heights, to
+    1e-13 rad.
+
+    Bisection rather than scipy's ``brentq``: one numpy loop for all heights instead of a
+    Python call per height, and ``import scipy.optimize`` (0.2 s) stays out of the
+    package's import, which the optimiser's helper process pays on its critical path.
+
+    Examples
+    --------
+    >>> from gripalign_opt import load_problem
+    >>> p = load_problem("fig11")
+    >>> t = theta_T_many(p, np.array([4.0, 20.0]))
+    >>> bool(np.all((t > 0) & (t <= p.theta_l)))
+    True
+    """
     rho, eta, om = problem.rho, problem.eta, problem.omega
     d = np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1)
     hi = problem.theta_l * (1 - 1e-9)
     grid = np.linspace(0.0, hi, 721)
     vals = rho * np.cos(eta + grid)[None, :] - d[:, None] / np.tan(om + grid)[None, :]
     out = np.full(d.size, problem.theta_l)
-    for i in range(d.size):
-        if vals[i, 0] <= 0:
-            out[i] = 0.0
-            continue
-        k = np.flatnonzero(vals[i] <= 0)
-        if k.size == 0:
-            continue
-        di = float(d[i])
-
-        def f(t: float) -> float:
-            return rho * math.cos(eta + t) - di / math.tan(om + t)
-
-        out[i] = brentq(f, grid[k[0] - 1], grid[k[0]], xtol=1e-13)
+    neg = vals <= 0
+    out[neg[:, 0]] = 0.0
+    rows = np.flatnonzero(~neg[:, 0] & neg.any(axis=1))
+    if rows.size:
+        k = np.argmax(neg[rows], axis=1)
+        a, b, dr = grid[k - 1], grid[k], d[rows]
+        # f(a) > 0 >= f(b): halve until the bracket is below 1e-13 rad (at most ~34 steps)
+        for _ in range(60):
+            if np.max(b - a) <= 1e-13:
+                break
+            m = 0.5 * (a + b)
+            pos = rho * np.cos(eta + m) - dr / np.tan(om + m) > 0
+            a, b = np.where(pos, m, a), np.where(pos, b, m)
+        out[rows] = 0.5 * (a + b)
     return out

@@ -8,7 +8,7 @@ import pytest
 from gripalign_opt import load_problem
 from gripalign_opt._random import random_problem
 from gripalign_opt.geometry import (chord, com_position, radius_function, rotated_vertices,
-                                    theta_T, vertex_functions, visible_edges)
+                                    theta_T, theta_T_many, vertex_functions, visible_edges)
 
 FIG11 = np.array([[0, 0], [51.2, 0], [64.1, 57.2], [37.5, 96.2], [-32.2, 44.6]])
 
@@ -153,3 +153,44 @@ def test_theta_T_com_above_A_prime(name, d):
     xa = d / math.tan(p.omega + tT)
     assert com_position(p, tT)[0, 0] == pytest.approx(xa, abs=1e-7)
     assert chord(p, tT, d).x_left[0] == pytest.approx(xa, abs=1e-7)  # A' on e_n there
+
+
+@pytest.mark.parametrize("name", ["fig11", "lever", "tall_thin"])
+def test_theta_T_many_is_brentq_on_eq_1(name):
+    """The vectorised bisection against scipy's brentq on the scalar eq. (1), in the
+    first bracketing interval of the same 721-angle scan, over heights where the COM
+    passes A' early, late and never."""
+    from scipy.optimize import brentq
+
+    p = load_problem(name)
+    rho, eta, om = p.rho, p.eta, p.omega
+    d = np.linspace(-2.0, 2.0 * p.char_length, 150)
+    grid = np.linspace(0.0, p.theta_l * (1 - 1e-9), 721)
+    got = theta_T_many(p, d)
+    roots = 0
+    for di, g in zip(d, got):
+        def f(t, di=di):
+            return rho * math.cos(eta + t) - di / math.tan(om + t)
+        v = np.array([f(t) for t in grid])
+        if v[0] <= 0:
+            assert g == 0.0
+            continue
+        k = np.flatnonzero(v <= 0)
+        if not k.size:
+            assert g == p.theta_l
+            continue
+        roots += 1
+        assert g == pytest.approx(brentq(f, grid[k[0] - 1], grid[k[0]], xtol=1e-13), abs=2e-13)
+    assert roots >= 5   # fig11: 7 of these heights give a root
+
+
+def test_importing_the_package_leaves_scipy_optimize_out():
+    """The optimiser's helper process imports the package on its first call's critical
+    path; scipy.optimize alone cost 0.2 s there."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import sys, gripalign_opt; "
+                          "print(sorted(m for m in sys.modules if m.startswith('scipy')))"],
+                         capture_output=True, text=True, check=True).stdout
+    assert "scipy.optimize" not in out, out
