@@ -616,7 +616,10 @@ def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engi
 # one of the sampler's (k = 8) 0.3 mm past the top end that rule sets.
 _LEAVE_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
                 ((93.49992, 1.50102, 22.89228, 101.53848), 1.23),
-                ((92.2652, 3.3583, 41.0613, 93.8823), 1.325)]
+                ((92.2652, 3.3583, 41.0613, 93.8823), 1.325),
+                # the optimum with d_A' 0.05 mm lower: aligned at -1.440, but 5d's band grows
+                # to +1.220 ... +1.600 (formulations/offset_response.md, "What it costs")
+                ((93.49992, 1.45102, 22.89228, 101.53848), 1.40)]
 
 
 @pytest.mark.parametrize("engine", ENGINES)
