@@ -209,7 +209,7 @@ def theta_T_many(problem: Problem, d_A_prime: np.ndarray) -> np.ndarray:
 
     Bisection rather than scipy's ``brentq``: one numpy loop for all heights instead of a
     Python call per height, and ``import scipy.optimize`` (0.2 s) stays out of the
-    package's import, which the optimiser's helper process pays on its critical path.
+    package's import, which every process pays (the optimiser's helper at its boot).
 
     Examples
     --------
@@ -220,10 +220,14 @@ def theta_T_many(problem: Problem, d_A_prime: np.ndarray) -> np.ndarray:
     True
     """
     rho, eta, om = problem.rho, problem.eta, problem.omega
+
+    def f(t: np.ndarray, d: np.ndarray) -> np.ndarray:
+        return rho * np.cos(eta + t) - d / np.tan(om + t)     # eq. (1), > 0 before theta_T
+
     d = np.atleast_1d(np.asarray(d_A_prime, dtype=float)).reshape(-1)
     hi = problem.theta_l * (1 - 1e-9)
     grid = np.linspace(0.0, hi, 721)
-    vals = rho * np.cos(eta + grid)[None, :] - d[:, None] / np.tan(om + grid)[None, :]
+    vals = f(grid[None, :], d[:, None])
     out = np.full(d.size, problem.theta_l)
     neg = vals <= 0
     out[neg[:, 0]] = 0.0
@@ -236,7 +240,7 @@ def theta_T_many(problem: Problem, d_A_prime: np.ndarray) -> np.ndarray:
             if np.max(b - a) <= 1e-13:
                 break
             m = 0.5 * (a + b)
-            pos = rho * np.cos(eta + m) - dr / np.tan(om + m) > 0
+            pos = f(m, dr) > 0
             a, b = np.where(pos, m, a), np.where(pos, b, m)
         out[rows] = 0.5 * (a + b)
     return out

@@ -185,8 +185,8 @@ def test_theta_T_many_is_brentq_on_eq_1(name):
 
 
 def test_importing_the_package_leaves_scipy_optimize_out():
-    """The optimiser's helper process imports the package on its first call's critical
-    path; scipy.optimize alone cost 0.2 s there."""
+    """Every process imports the package, the optimiser's helper at its boot;
+    scipy.optimize alone cost 0.2 s there."""
     import subprocess
     import sys
 
