@@ -26,7 +26,7 @@ from ._distinct import distinct_rows, sorted_unique, unique_rows
 from ._threads import thread_map
 from .accessibility import gap, gap_grid
 from .closure import LIFT_TOL, form_closure_minors, lift_forces
-from .design import Design
+from .design import Design, _jaw_offsets
 from .geometry import (_chord_end, _right_chords, com_position, rotated_vertices,
                        vertex_functions)
 from .problem import Problem
@@ -852,6 +852,303 @@ def _t1(problem: Problem, thF: np.ndarray, s: np.ndarray, ok: np.ndarray, delta:
                        points=points)
 
 
+def _two_tip_frames(problem: Problem, theta: np.ndarray, s: np.ndarray, hF: np.ndarray,
+                    hD: np.ndarray, fB: np.ndarray):
+    """The fixturing tip F (right jaw if ``fB``) and the other jaw's driving tip D' touching
+    the part at angle ``theta`` with the tips at heights ``h + s`` (N,): the frictionless
+    balance's residual ``det(W_F, W_D', weight)`` (zero on the two-tip path), the two
+    normal forces (2, N; part weights), the contact x of F and D' (2, N) and the lowest
+    vertex (N,; mm, P on the table).  NaN where a chord is missing."""
+    N = theta.size
+    V = rotated_vertices(problem, theta)
+    n = V.shape[1]
+    Vf = V.reshape(-1, 2)
+    base = np.arange(N) * n
+    W, xs, bad = [], [], np.zeros(N, dtype=bool)
+    # the right jaw's tip, then the left's
+    for side, h in (("right", np.where(fB, hF, hD)), ("left", np.where(fB, hD, hF))):
+        x, e = _chord_end(V, h + s, side)
+        bad |= np.isnan(x)
+        ee = np.maximum(e, 0)
+        u = Vf[base + (ee + 1) % n] - Vf[base + ee]
+        u = u / np.sqrt(u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1])[:, None]
+        nx, nz = -u[:, 1], u[:, 0]                         # inward normal
+        W.append(np.stack([nx, nz, np.nan_to_num(x) * nz - (h + s) * nx]))
+        xs.append(x)
+    W = [np.where(fB, W[0], W[1]), np.where(fB, W[1], W[0])]
+    xs = [np.where(fB, xs[0], xs[1]), np.where(fB, xs[1], xs[0])]
+    t = com_position(problem, theta)[:, 0]
+    res = _det3(W[0], W[1], np.stack([np.zeros(N), np.ones(N), t]))
+    # the force rows alone: (n_F, n_D') lam = (0, 1)
+    det = W[0][0] * W[1][1] - W[1][0] * W[0][1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lam = np.stack([-W[1][0], W[0][0]]) / det
+    bad |= ~np.isfinite(theta) | (np.abs(det) < 1e-12)
+    return (np.where(bad, np.nan, res), np.where(bad, np.nan, lam), np.stack(xs),
+            V[:, :, 1].min(axis=-1))
+
+
+def _two_tip_catch(problem: Problem, s0: np.ndarray, th0: np.ndarray, turn: np.ndarray,
+                   H0: np.ndarray, fB: np.ndarray, offsets: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Item 5d'' of formulations/offset_response.md: the part after F's jaw-mate X leaves,
+    frictionless tips, held by F and D' alone, quasi-statically.
+
+    From where X left (shift ``s0`` mm, angle ``th0`` rad; with P on the table and a turn
+    first where ``turn``) the part follows the two-tip balance (the residual of
+    :func:`_two_tip_frames` zero) as s falls in steps of ``PATH_STEP_MM`` (the jaws
+    closing lift it), each angle a root of the residual near the last slope's prediction.
+    It must start as a stable equilibrium (the COM lowest among the poses of the same jaw
+    opening, +-0.05 deg), and at each point have both forces >= 0, the jaws closing and
+    strong enough for the rise, X off the part, every vertex above the table (P lifted by
+    ``s0 - s`` at least), the angle within the theta grid and no fold (``_JUMP`` per
+    step).  Returns whether F2 catches it, and the shift (mm) where it does (NaN if
+    not).  ``H0`` (M, 4), ``fB`` (M,), ``offsets`` (M, 2): ``x_AB``, ``x_A'B'``.
+    Nothing here depends on the offset beyond ``s0``.
+    """
+    M = s0.size
+    dA, dAp, dB, dBp = H0.T
+    hF, hD = np.where(fB, dB, dBp), np.where(fB, dAp, dA)
+    hX, hF2 = np.where(fB, dA, dAp), np.where(fB, dBp, dB)
+    xAB, xApBp = offsets.T
+    S = problem.jaw_force_weights
+    th_end = _response_theta(problem, 0.05)[-1]
+
+    def frames(i, th, s):
+        return _two_tip_frames(problem, th, s, hF[i], hD[i], fB[i])
+
+    def gaps(i, th, s, xs):
+        """X's gap with F touching (< 0: X off the part) and F2's with D' touching (<= 0:
+        F2 touches), from F's and D''s contact x ``xs`` (2, N)."""
+        V = rotated_vertices(problem, th)
+        f = fB[i]
+        xr = _chord_end(V, np.where(f, hX[i], hF2[i]) + s, "right")[0]    # X or F2
+        xl = _chord_end(V, np.where(f, hF2[i], hX[i]) + s, "left")[0]
+        xF, xD = xs
+        g_X = np.where(f, gap(xr, xF, xAB[i], "right"), gap(xl, xF, xApBp[i], "left"))
+        g_2 = np.where(f, gap(xD, xl, xApBp[i], "left"), gap(xD, xr, xAB[i], "right"))
+        return g_X, g_2
+
+    def solve(i, th, s, reach):
+        """The root of the residual in theta nearest ``th`` within +-``reach`` (rad; from the
+        last step's slope: a root further off counts as a fold): the sign change on a
+        0.05 deg stencil, then two steps of regula falsi (Illinois).  Returns the root,
+        whether there is one (converged to 1e-6 rad), and :func:`_two_tip_frames` there."""
+        st = math.radians(0.05)
+        off = st * np.arange(-int(round(reach / st)), int(round(reach / st)) + 1)
+        T = (th[:, None] + off[None, :])
+        n, m = T.shape
+        R = frames(np.repeat(i, m), T.ravel(), np.repeat(s, m))[0].reshape(n, m)
+        flip = np.sign(R[:, 1:]) * np.sign(R[:, :-1]) <= 0
+        # the bracket nearest the prediction (the stencil's middle)
+        dist = np.where(flip, np.abs(np.arange(m - 1) + 0.5 - (m - 1) / 2), np.inf)
+        j = np.argmin(dist, axis=1)
+        rows = np.arange(n)
+        has = np.isfinite(dist[rows, j])
+        a, b = T[rows, j], T[rows, j + 1]
+        ra, rb = R[rows, j], R[rows, j + 1]
+        for it in range(3):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                c = np.where(rb != ra, b - rb * (b - a) / (rb - ra), a)
+            got = frames(i, c, s)
+            if it == 2:
+                break
+            rc = got[0]
+            left = np.sign(rc) * np.sign(ra) <= 0      # the root in [a, c]
+            # Illinois: halve the value at the end that stays
+            ra, rb = np.where(left, ra, rc), np.where(left, rc, 0.5 * rb)
+            ra = np.where(left, 0.5 * ra, ra)
+            a, b = np.where(left, a, c), np.where(left, c, b)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            slope = np.abs((rb - ra) / (b - a))
+        conv = has & np.isfinite(c) & (np.abs(got[0]) <= 1e-6 * slope)
+        return c, conv, got
+
+    def com_height(i, th, w0, s):
+        """The COM's height over P on the table (mm) at angles ``th`` (2, N) with the jaw
+        opening ``w0``: the tips' shift for that opening by two Newton steps from ``s``."""
+        k = th.shape[0]
+        ii, ww, ss = np.tile(i, k), np.tile(w0, k), np.tile(s, k)
+        tt = th.ravel()
+        h = 1e-4
+        x0 = frames(np.tile(ii, 2), np.tile(tt, 2), np.concatenate([ss, ss + h]))[2]
+        w = np.subtract(*x0)
+        wa, ws = w[:ii.size], (w[ii.size:] - w[:ii.size]) / h
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ss = ss - (wa - ww) / ws
+            ss = ss - (np.subtract(*frames(ii, tt, ss)[2]) - ww) / ws
+        return (com_position(problem, tt)[:, 1] - ss).reshape(k, -1)
+
+    # X left at the first contact (``turn``), with P on the table: the part turns on P
+    # (as in 5d) until P's force is 0, where the balance of F and D' alone holds; X off
+    # the part and the jaws closing all the way
+    th, ok = th0.astype(float).copy(), np.ones(M, dtype=bool)
+    t = np.flatnonzero(turn)
+    if t.size:
+        step = math.radians(0.1)
+        grid = step * np.arange(51)
+        shape = (t.size, grid.size)
+        TH = (th0[t, None] + grid[None, :]).ravel()
+        it = np.repeat(t, grid.size)
+        SS = s0[it]
+        res_g, _, xs_g, _ = frames(it, TH, SS)
+        res_g, w_g = res_g.reshape(shape), (xs_g[0] - xs_g[1]).reshape(shape)
+        gX_g = gaps(it, TH, SS, xs_g)[0].reshape(shape)
+        flip = (np.sign(res_g[:, 1:]) != np.sign(res_g[:, :1])) | ~np.isfinite(res_g[:, 1:])
+        j = np.minimum(_first(flip) + 1, grid.size - 1)   # the first point past the root
+        n = np.arange(t.size)
+        before = np.arange(1, grid.size)[None, :] < j[:, None]
+        ok[t] = (flip.any(axis=1) & np.isfinite(res_g[n, j])
+                 & np.all(~before | (np.diff(w_g, axis=1) <= 1e-9), axis=1)
+                 & np.all(~before | (gX_g[:, 1:] < 0), axis=1))
+        r_lo, r_hi = res_g[n, j - 1], res_g[n, j]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            th[t] = th0[t] + grid[j - 1] + step * r_lo / (r_lo - r_hi)
+    idx = np.arange(M)
+    th, conv, _ = solve(idx, th, s0.astype(float), math.radians(0.15))
+    caught = np.zeros(M, dtype=bool)
+    s_c = np.full(M, np.nan)
+    i = np.flatnonzero(ok & conv)
+    th, s, d_th = th[i], s0[i].astype(float), np.zeros(i.size)
+    _, _, xs, _ = frames(i, th, s)
+    w_prev, z_prev = xs[0] - xs[1], com_position(problem, th)[:, 1] - s
+    # stable at the start: the COM higher 0.05 deg either way at the same jaw opening.  Along
+    # the path the balance could only turn unstable where it folds in the jaw opening,
+    # which the checks below rule out (the opening falls all the way)
+    eps = math.radians(0.05)
+    stable = np.all(com_height(i, np.stack([th - eps, th + eps]), w_prev, s) > z_prev, axis=0)
+    i, th, s, d_th, w_prev, z_prev = (v[stable] for v in (i, th, s, d_th, w_prev, z_prev))
+    g2_prev = gaps(i, th, s, frames(i, th, s)[2])[1]
+    ds = PATH_STEP_MM
+    first = np.ones(i.size, dtype=bool)
+    while i.size:
+        s_new = s - ds
+        # from the last step's slope; the first step without one looks further
+        th_new, conv = np.empty(i.size), np.empty(i.size, dtype=bool)
+        lam, xs, zmin = np.empty((2, i.size)), np.empty((2, i.size)), np.empty(i.size)
+        for sel, reach in ((first, _JUMP), (~first, math.radians(0.25))):
+            if sel.any():
+                th_new[sel], conv[sel], got = solve(i[sel], (th + d_th)[sel], s_new[sel],
+                                                    reach)
+                lam[:, sel], xs[:, sel], zmin[sel] = got[1], got[2], got[3]
+        w = xs[0] - xs[1]
+        gX, g2 = gaps(i, th_new, s_new, xs)
+        z = com_position(problem, th_new)[:, 1] - s_new
+        fine = (conv & (s_new >= -1e-12) & (np.abs(th_new - th) <= _JUMP)
+                & (th_new <= th_end) & np.all(lam >= 0, axis=0) & (gX < 0)
+                & (w <= w_prev + 1e-9) & (S * (w_prev - w) >= z - z_prev - 1e-9)
+                & (zmin + (s0[i] - s_new) >= -1e-9))
+        hit = fine & (g2 <= 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = np.clip(g2_prev / (g2_prev - g2), 0.0, 1.0)
+        s_c[i[hit]] = (s - frac * ds)[hit]
+        caught[i[hit]] = True
+        go = fine & ~hit
+        i, d_th, first = i[go], (th_new - th)[go], np.zeros(int(go.sum()), dtype=bool)
+        th, s, w_prev, z_prev, g2_prev = th_new[go], s_new[go], w[go], z[go], g2[go]
+    return caught, s_c
+
+
+#: Two-tip paths already followed (:func:`_two_tip_catch`), per problem: the result
+#: depends on the design and the start only, and the window scan meets one start at
+#: many offsets
+_CATCHES: dict[int, tuple[Problem, dict]] = {}
+_CATCHES_LOCK = threading.Lock()
+
+
+def _two_tip_catch_cached(problem: Problem, s0: np.ndarray, th0: np.ndarray,
+                          turn: np.ndarray, H0: np.ndarray, fB: np.ndarray,
+                          offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_two_tip_catch`, each distinct row computed once per problem."""
+    keys = [(h.tobytes(), bool(f), float(a), float(b), bool(t))
+            for h, f, a, b, t in zip(H0, fB, s0, th0, turn)]
+    with _CATCHES_LOCK:
+        got = _CATCHES.get(id(problem))
+        if got is None or got[0] is not problem:
+            if len(_CATCHES) > 16:
+                _CATCHES.clear()
+            got = _CATCHES[id(problem)] = (problem, {})
+        memo = got[1]
+        if len(memo) > 200_000:
+            memo.clear()
+        vals = [memo.get(k) for k in keys]
+    miss = [i for i, v in enumerate(vals) if v is None]
+    if miss:
+        m = np.array(miss)
+        c, sc = _two_tip_catch(problem, s0[m], th0[m], turn[m], H0[m], fB[m], offsets[m])
+        for i, ci, si in zip(miss, c, sc):
+            vals[i] = (bool(ci), float(si))
+        with _CATCHES_LOCK:
+            memo.update((keys[i], vals[i]) for i in miss)
+    return (np.array([v[0] for v in vals], dtype=bool),
+            np.array([v[1] for v in vals], dtype=float))
+
+
+def _two_tip_rescue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
+                    thF: np.ndarray, thF2: np.ndarray, fB: np.ndarray, H0: np.ndarray,
+                    mu_t: np.ndarray) -> np.ndarray:
+    """Rows (M,) where F's jaw-mate X left on path 1 and F2 missed the part at that shift:
+    whether the part reaches the pocket all the same, strictly (item 5d'' of
+    formulations/offset_response.md).  Each mu_t of ``mu_t`` but 0 is judged alone by
+    :func:`_continue` and must end in the pocket (strict).  At mu_t = 0 the part
+    goes on from where X's force crossed 0 along the frictionless two-tip path
+    (:func:`_two_tip_catch`), and from F2's catch along path 2 (F, D', F2) into the
+    pocket.  Arguments as in :func:`_continue` (F's and F2's angles)."""
+    M, K = s.shape
+    mus = np.unique(mu_t)
+    out = np.zeros(M, dtype=bool)
+    if not M or not np.any(mus == 0.0):
+        return out
+    dA, dAp, dB, dBp = H0.T
+    dF, dF2, dD = np.where(fB, dB, dBp), np.where(fB, dBp, dB), np.where(fB, dAp, dA)
+    h1 = np.stack([dA, dAp, dF])
+    r1 = np.stack([np.ones(M, bool), np.zeros(M, bool), fB])
+    # at mu_t = 0: where X leaves, and its force there (the mate: tip 0 = A, 1 = A')
+    forces: list = []
+    k0, why0 = _path_check(problem, thF, s, ok, delta, h1, r1, np.array([0.0]),
+                           forces=forces)
+    mate = np.where(fB, 0, 1)
+    keep = why0 == mate
+    r, k0, mate = np.flatnonzero(keep), k0[keep], mate[keep]
+    if not r.size:
+        return out
+    n = np.arange(r.size)
+    lamX = forces[0][:, keep][mate, n]                  # (rows, K): X's force at mu_t = 0
+    # where X's force crosses 0, between the last point with X on and the first without
+    ka, kb = np.maximum(k0 - 1, 0), k0
+    a, b = lamX[n, ka], lamX[n, kb]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f = np.where(k0 > 0, a / (a - b), 0.0)
+    f = np.clip(np.nan_to_num(f), 0.0, 1.0)
+    s_star = s[r, ka] + f * (s[r, kb] - s[r, ka])
+    th_star = thF[r, ka] + f * (thF[r, kb] - thF[r, ka])
+    O, _ = _jaw_offsets(problem, H0[r])
+    caught, s_c = _two_tip_catch_cached(problem, s_star, th_star, k0 == 0, H0[r], fB[r], O)
+    r, s_c = r[caught], s_c[caught]
+    # each other mu_t alone: into the pocket by the rules above (5b-5e)
+    thB, thBp = np.where(fB[:, None], thF, thF2), np.where(fB[:, None], thF2, thF)
+    for mu in mus[mus > 0]:
+        if not r.size:
+            break
+        go = _continue(problem, delta[r], s[r], ok[r], thB[r], thBp[r], np.where(fB[r], 0, 1),
+                       H0[r], np.array([mu]))[2] == 1
+        r, s_c = r[go], s_c[go]
+    if not r.size:
+        return out
+    # path 2 from the first path point at or below the catch
+    kc = _first(ok[r] & (s[r] <= s_c[:, None] + 1e-12))
+    k = np.arange(K)[None, :]
+    n = np.arange(r.size)[:, None]
+    idx = np.minimum(kc[:, None] + k, K - 1)
+    ok2 = ok[r][n, idx] & (kc[:, None] + k < K)
+    fBr = fB[r]
+    _, why2 = _path_check(problem, thF2[r][n, idx], s[r][n, idx], ok2, delta[r],
+                          np.stack([dF[r], dD[r], dF2[r]]), np.stack([fBr, ~fBr, ~fBr]),
+                          np.array([0.0]), (False, True, False))
+    out[r] = why2 < 0
+    return out
+
+
 def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray,
               thB: np.ndarray, thBp: np.ndarray, who: np.ndarray, H0: np.ndarray,
               mu_t: np.ndarray, t1: tuple[np.ndarray, np.ndarray] | None = None,
@@ -953,6 +1250,12 @@ def _continue(problem: Problem, delta: np.ndarray, s: np.ndarray, ok: np.ndarray
         weak[c] = why2 == 4
         at[c] = np.where(why2 < 0, K, k1[c] + kk2)
         final[c] = th2[r2, np.minimum(kk2, l2)]
+    # F2 missed the part at the shift where the jaw-mate left: the two-tip path (5d'')
+    r = np.flatnonzero(lv_mate & ~catch)
+    if r.size:
+        r = r[_two_tip_rescue(problem, delta[r], s[r], ok[r], thF[r], thF2[r], fB[r], H0[r],
+                              mu_t)]
+        code[r], at[r], final[r], weak[r] = _CODE[ALIGNED], K, thF[r, last[r]], False
     tol = problem.orientation_tolerance
     stalled = code == _CODE["jammed early"]
     code = np.where(stalled & (final > problem.theta_d + tol), _CODE["over-rotated"], code)

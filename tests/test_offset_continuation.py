@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from gripalign_opt import (example_design, load_design, load_problem, offset_response,
-                           offset_window)
+from gripalign_opt import (Design, example_design, load_design, load_problem,
+                           offset_response, offset_window)
 from gripalign_opt import offset as O
 
 DATA = Path(__file__).parent / "data"
@@ -335,3 +335,81 @@ def test_three_tips_hold_the_lifted_part_where_an_lp_says():
     for held in (O._held, O._held_by_bases):    # the fast way and its fallback
         got = held(n, u, q, t, right, S, mu)
         assert np.array_equal(got, want), (held, np.flatnonzero(got != want))
+
+
+# the optimum of fig11 with d_A' 0.05 mm lower: A leaves on path 1 at mu_t = 0 from
+# +1.22 mm up, where B' passes over the part at that shift (formulations/offset_response.md,
+# item 5d'')
+_LOWERED = (93.49992, 1.45102, 22.89228, 101.53848)
+
+
+def _two_tip_residual(problem, design, delta, s, th):
+    """Frictionless balance of B and A' alone with the part lifted by delta - s: the
+    determinant of their wrenches and the weight's, from the brute-force geometry (0 where
+    the two tips hold the part), and the two normal forces by the force rows."""
+    h = design.heights
+    V = _posed(problem, th, delta - s)
+    pts = [np.array([_jaw_x(V, h["d_B"] + delta, "right"), h["d_B"] + delta]),
+           np.array([_jaw_x(V, h["d_A_prime"] + delta, "left"), h["d_A_prime"] + delta])]
+    cols = []
+    for q in pts:
+        e = _edge_at(V, q)
+        u = V[(e + 1) % len(V)] - V[e]
+        n_in = np.array([-u[1], u[0]]) / np.linalg.norm(u)
+        r = q - [0, delta - s]
+        cols.append([n_in[0], n_in[1], r[0] * n_in[1] - r[1] * n_in[0]])
+    c, si = math.cos(th), math.sin(th)
+    com = np.array([[c, -si], [si, c]]) @ problem.com
+    M = np.array(cols + [[0.0, 1.0, com[0]]]).T
+    lam = np.linalg.solve(M[:2, :2], [0.0, 1.0])
+    return float(np.linalg.det(M)), lam, pts
+
+
+def test_two_tip_path_catch_matches_a_brute_force_walk():
+    """After A leaves (mu_t = 0) the part is held by B and A' alone: walked by brute force
+    (a root of the balance every 0.005 mm of shift, contacts from polygon distances), B'
+    meets it where the model's two-tip path says, within one path step's interpolation."""
+    p = load_problem("fig11")
+    d = Design.from_heights(p, *_LOWERED)
+    delta = 1.40
+    (dA, dAp, dB, dBp), off = d.arrays()
+    # where A's force crosses 0 on path 1 at mu_t = 0, by the brute-force balance
+    sk, th = _code_path(p, d, delta)
+    lam_a = [_brute_forces(p, d, delta, s, sk[i] - sk[i + 1], th[i], th[i + 1], 0.0)[0]
+             for i, s in enumerate(sk[:-1])]
+    i = next(i for i, v in enumerate(lam_a) if v < 0)
+    f = lam_a[i - 1] / (lam_a[i - 1] - lam_a[i])
+    s0 = sk[i - 1] + f * (sk[i] - sk[i - 1])
+    th0 = th[i - 1] + f * (th[i] - th[i - 1])
+    caught, s_c = O._two_tip_catch(p, np.array([s0]), np.array([th0]), np.array([False]),
+                                   np.array([[dA, dAp, dB, dBp]]), np.array([True]),
+                                   off[None, :])
+    assert caught[0]
+    x_bp = d.offsets["x_A_prime_B_prime"]
+    s, t = s0, th0
+    while True:
+        s -= 0.005
+        t = brentq(lambda a: _two_tip_residual(p, d, delta, s, a)[0],
+                   t - math.radians(0.3), t + math.radians(0.5), xtol=1e-12)
+        _, lam, pts = _two_tip_residual(p, d, delta, s, t)
+        assert np.all(lam > 0)
+        V = _posed(p, t, delta - s)
+        # A off the part: its tip, placed by B on the right jaw, outside the polygon
+        assert _signed_distance(V, pts[0] - [d.offsets["x_AB"], dB - dA]) > 0
+        if _signed_distance(V, pts[1] + [x_bp, dBp - dAp]) <= 0:
+            break
+    assert s_c[0] == pytest.approx(s, abs=0.01)
+    assert math.degrees(t) < p.theta_d_deg + math.degrees(p.orientation_tolerance)
+
+
+@pytest.mark.parametrize("delta", [1.25, 1.40, 1.55])
+def test_after_a_leaves_the_two_tip_path_carries_the_part_into_the_pocket(delta, monkeypatch):
+    """Where B' passes over the part at the shift A left, the two-tip path lifts it into
+    B''s reach; both engines reach the pocket there (tests/test_sim.py, the jaw-mate
+    cases).  Without that path the verdict is 5d's: A leaves after the first contact."""
+    p = load_problem("fig11")
+    d = Design.from_heights(p, *_LOWERED)
+    r = offset_response(p, d, delta)
+    assert r.aligned and r.alignment == "strict", r
+    monkeypatch.setattr(O, "_two_tip_rescue", lambda *a: np.zeros(a[1].size, dtype=bool))
+    assert offset_response(p, d, delta).outcome == "A leaves after first contact"

@@ -609,21 +609,25 @@ def test_below_zero_the_jaw_mate_leaves_and_the_other_fixturing_tip_catches(engi
             assert r.outcome == "wrong orientation", r
 
 
-# Above 0, where F's jaw-mate leaves after the first contact and the model's catch rule
-# (offset_response.md item 5, "Known disagreement") says it fails: three fig11 designs, the
-# optimiser's (its heights as input) inside its window, with the polish's first step at
-# 0.2 mm and at 0.3 mm (holes at +0.905 … +0.920 and +1.220 … +1.235 mm), and
-# one of the sampler's (k = 8) 0.3 mm past the top end that rule sets.
-_LEAVE_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
-                ((93.49992, 1.50102, 22.89228, 101.53848), 1.23),
-                ((92.2652, 3.3583, 41.0613, 93.8823), 1.325),
-                # the optimum with d_A' 0.05 mm lower: aligned at -1.440, but 5d's band grows
-                # to +1.220 ... +1.600 (formulations/offset_response.md, "What it costs")
-                ((93.49992, 1.45102, 22.89228, 101.53848), 1.40)]
+# Above 0, where F's jaw-mate leaves after the first contact and F2 misses the part at
+# that shift (offset_response.md items 5d and 5d''): three fig11 designs, the optimiser's
+# (its heights as input) inside its window, with the polish's first step at 0.2 mm and
+# at 0.3 mm (5d's holes at +0.905 … +0.920 and +1.220 … +1.235 mm), the latter with d_A'
+# 0.05 mm lower (5d's band +1.220 … +1.600, which cut its window to +1.215), and one of
+# the sampler's (k = 8) 0.3 mm past the top end that 5d sets.  The two-tip path (5d'')
+# catches the part in the first three (and in a fourth, sampled design below); the
+# sampled one of 5d has no two-tip balance.
+_TWO_TIP_CASES = [((93.49992, 1.70102, 22.89228, 101.93848), 0.91),
+                  ((93.49992, 1.50102, 22.89228, 101.53848), 1.23),
+                  ((93.49992, 1.45102, 22.89228, 101.53848), 1.40),
+                  # a sampled design (k = 8) whose window the two-tip path widens from
+                  # [-0.995, +1.075] to [-0.995, +4.915]: the middle of the new range
+                  ((87.1356, 3.3583, 28.7638, 85.6085), 3.0)]
+_LEAVE_CASES = [((92.2652, 3.3583, 41.0613, 93.8823), 1.325)]
 
 
 @pytest.mark.parametrize("engine", ENGINES)
-@pytest.mark.parametrize("heights,delta", _LEAVE_CASES)
+@pytest.mark.parametrize("heights,delta", _TWO_TIP_CASES + _LEAVE_CASES)
 @pytest.mark.parametrize("tip_radius", [0.5, 0.1])
 def test_above_zero_after_the_jaw_mate_leaves_the_part_still_reaches_the_pocket(
         engine, heights, delta, tip_radius):
@@ -641,15 +645,26 @@ def test_above_zero_after_the_jaw_mate_leaves_the_part_still_reaches_the_pocket(
             assert r.lifted_theta_deg == pytest.approx(p.theta_d_deg, abs=0.1), r
 
 
+@pytest.mark.parametrize("heights,delta", _TWO_TIP_CASES)
+def test_above_zero_the_two_tip_path_agrees_with_the_simulation(heights, delta):
+    """Where the simulation reaches the pocket (the test above) the model says aligned,
+    strictly: A leaves (at mu_t = 0), B' misses the part at that shift, and the two-tip
+    path of B and A' lifts the part into B''s reach (5d'')."""
+    p = load_problem("fig11")
+    m = offset_response(p, Design.from_heights(p, *heights), delta)
+    assert m.aligned and m.alignment == "strict", m
+
+
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="the model's catch rule after a jaw-mate leaves above 0 is "
-                          "conservative (offset_response.md item 5, 'Known disagreement')")
+                   reason="no two-tip balance carries this part to B' (offset_response.md "
+                          "item 5d''): the model stays conservative where the simulated "
+                          "part turns past tol and back")
 @pytest.mark.parametrize("heights,delta", _LEAVE_CASES)
 def test_above_zero_the_model_agrees_with_the_simulation_after_the_jaw_mate_leaves(
         heights, delta):
     """Where the simulation reaches the pocket (the test above) the model should say
-    aligned. It says "A leaves after first contact": A's force at lift-off is just below 0
-    and 5d judges B''s catch at the shift where A left, leaving out the rise meanwhile."""
+    aligned.  It says "A leaves after first contact": 5d judges B''s catch at the shift
+    where A left, and the two-tip path has no balance past A's leaving point."""
     p = load_problem("fig11")
     m = offset_response(p, Design.from_heights(p, *heights), delta)
     assert m.aligned, m
