@@ -328,25 +328,25 @@ def _path_check(problem: Problem, theta: np.ndarray, s: np.ndarray, ok: np.ndarr
 
 def _tip_frames(problem: Problem, theta: np.ndarray, s: np.ndarray, h0: np.ndarray,
                 right: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Where three tips touch the part at N path points: the part at angle ``theta`` (rad,
-    (N,); not finite: the path is broken there) in its on-table frame, tip c at height
-    ``h0[c] + s`` (mm) on the right (``right[c]``) or the left jaw.
+    """Where C tips (three on the paths) touch the part at N path points: the part at
+    angle ``theta`` (rad, (N,); not finite: the path is broken there) in its on-table
+    frame, tip c at height ``h0[c] + s`` (mm) on the right (``right[c]``) or the left jaw.
 
     Returns ``th`` (the angles, 0 where not finite), the rotated vertices ``V``, ``broken``
     (N,): the angle or a tip's chord missing, and per tip the inward unit normal ``n`` and
-    the unit direction ``u`` of the edge it touches (3, N, 2), the contact point ``q``
-    (3, N, 2; relative to P) and its x (3, N; NaN where missing).
+    the unit direction ``u`` of the edge it touches (C, N, 2), the contact point ``q``
+    (C, N, 2; relative to P) and its x (C, N; NaN where missing).
     """
-    N = theta.size
+    N, C = theta.size, h0.shape[0]
     th = np.where(np.isfinite(theta), theta, 0.0)
     V = rotated_vertices(problem, th)
     n = V.shape[1]
     Vf = V.reshape(-1, 2)
     base = np.arange(N) * n                       # row of point i's first vertex in Vf
     broken = ~np.isfinite(theta)
-    nrm, us, qs, xs = (np.empty((3, N, 2)), np.empty((3, N, 2)), np.empty((3, N, 2)),
-                       np.empty((3, N)))
-    for ci in range(3):
+    nrm, us, qs, xs = (np.empty((C, N, 2)), np.empty((C, N, 2)), np.empty((C, N, 2)),
+                       np.empty((C, N)))
+    for ci in range(C):
         h = h0[ci] + s
         rt = right[ci]
         if rt.all() or not rt.any():   # only the end the tip touches
@@ -860,31 +860,17 @@ def _two_tip_frames(problem: Problem, theta: np.ndarray, s: np.ndarray, hF: np.n
     normal forces (2, N; part weights), the contact x of F and D' (2, N) and the lowest
     vertex (N,; mm, P on the table).  NaN where a chord is missing."""
     N = theta.size
-    V = rotated_vertices(problem, theta)
-    n = V.shape[1]
-    Vf = V.reshape(-1, 2)
-    base = np.arange(N) * n
-    W, xs, bad = [], [], np.zeros(N, dtype=bool)
-    # the right jaw's tip, then the left's
-    for side, h in (("right", np.where(fB, hF, hD)), ("left", np.where(fB, hD, hF))):
-        x, e = _chord_end(V, h + s, side)
-        bad |= np.isnan(x)
-        ee = np.maximum(e, 0)
-        u = Vf[base + (ee + 1) % n] - Vf[base + ee]
-        u = u / np.sqrt(u[:, 0] * u[:, 0] + u[:, 1] * u[:, 1])[:, None]
-        nx, nz = -u[:, 1], u[:, 0]                         # inward normal
-        W.append(np.stack([nx, nz, np.nan_to_num(x) * nz - (h + s) * nx]))
-        xs.append(x)
-    W = [np.where(fB, W[0], W[1]), np.where(fB, W[1], W[0])]
-    xs = [np.where(fB, xs[0], xs[1]), np.where(fB, xs[1], xs[0])]
-    t = com_position(problem, theta)[:, 0]
+    right = np.stack([fB, ~fB])
+    th, V, bad, nrm, _, q, xs = _tip_frames(problem, theta, s, np.stack([hF, hD]), right)
+    W = np.moveaxis(_tip_wrench(nrm, q, right)[..., :3], -1, 1)   # (2, 3, N): F, D'
+    t = com_position(problem, th)[:, 0]
     res = _det3(W[0], W[1], np.stack([np.zeros(N), np.ones(N), t]))
     # the force rows alone: (n_F, n_D') lam = (0, 1)
     det = W[0][0] * W[1][1] - W[1][0] * W[0][1]
     with np.errstate(invalid="ignore", divide="ignore"):
         lam = np.stack([-W[1][0], W[0][0]]) / det
-    bad |= ~np.isfinite(theta) | (np.abs(det) < 1e-12)
-    return (np.where(bad, np.nan, res), np.where(bad, np.nan, lam), np.stack(xs),
+    bad = bad | (np.abs(det) < 1e-12)
+    return (np.where(bad, np.nan, res), np.where(bad, np.nan, lam), xs,
             V[:, :, 1].min(axis=-1))
 
 
